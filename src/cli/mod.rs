@@ -1,0 +1,485 @@
+//! Subcommands: each loads its inputs through `ackertrack::pipeline`, calls the core,
+//! and prints an output record. Degrees and units at the edges, radians inside.
+
+mod format;
+mod output;
+
+use ackertrack::linkage::{
+    self, area_total, linspace, optimize, radius_for_outside_m, surface, valley_fit, DesignSpace,
+    Linkage, Objective, Precision, Sweep,
+};
+use ackertrack::mileage::{mileage_loss, sensitivity, LossModel};
+use ackertrack::pipeline::{load_vehicle, load_weights, write_surface_parquet};
+use ackertrack::vehicle::Vehicle;
+use ackertrack::weights::Weights;
+use anyhow::{bail, Context, Result};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use format::{render, Format};
+use output::*;
+use std::path::PathBuf;
+
+/// Course-weighted optimisation of Ackermann steering linkages.
+#[derive(Parser, Debug)]
+#[command(name = "ackertrack", version, about)]
+pub struct Cli {
+    /// Folder holding `vehicles/` and `tires/` [env: ACKERTRACK_DATA]
+    #[arg(long, global = true, env = "ACKERTRACK_DATA", default_value = "data")]
+    data_dir: PathBuf,
+    /// Output format.
+    #[arg(long, global = true, value_enum, default_value_t = Format::Table)]
+    format: Format,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Cornering stiffness of the vehicle's tire at its load and pressure (Eq. 16).
+    Tire(VehicleArg),
+    /// Inside-wheel angles of one linkage from straight ahead to lock (Eqs. 1–12).
+    Sweep(SweepArgs),
+    /// Evaluate an objective over an (R3, AA) grid, write it as Parquet, print best cell and valley.
+    Surface(SurfaceArgs),
+    /// Find the best linkage for an objective within the vehicle's constraints.
+    Optimize(OptimizeArgs),
+    /// Mileage lost by one linkage on a course (Eq. 17).
+    Mileage(MileageArgs),
+}
+
+#[derive(Args, Debug)]
+struct VehicleArg {
+    /// Vehicle name under `data/vehicles/`, or a path to a vehicle TOML file.
+    #[arg(long)]
+    vehicle: String,
+}
+
+#[derive(Args, Debug)]
+struct LinkageArgs {
+    /// Tie-rod length R3, metres.
+    #[arg(long, conflicts_with = "r2", required_unless_present = "r2")]
+    r3: Option<f64>,
+    /// Steering-arm length R2, metres (R3 then follows from Eq. 3).
+    #[arg(long)]
+    r2: Option<f64>,
+    /// Ackermann angle, degrees.
+    #[arg(long, allow_negative_numbers = true)]
+    aa: f64,
+}
+
+#[derive(Args, Debug)]
+struct SweepOpts {
+    /// Number of outside-wheel angles from the start to lock.
+    #[arg(long, default_value_t = Sweep::default().points)]
+    points: usize,
+    /// First outside-wheel angle of the sweep, degrees.
+    #[arg(long, default_value_t = 1.0)]
+    start_deg: f64,
+    /// Last outside-wheel angle, degrees. Default for `sweep`: the linkage's lock; for
+    /// `surface` and `optimize`: the angle the vehicle's minimum turning radius needs
+    /// (lock when it has none), so every design is judged over the same radii.
+    #[arg(long)]
+    end_deg: Option<f64>,
+    /// With `surface` and `optimize`: sweep every design to its own lock, as the paper
+    /// does (this favours designs that lock early).
+    #[arg(long, conflicts_with = "end_deg")]
+    to_lock: bool,
+}
+
+#[derive(Args, Debug)]
+struct SweepArgs {
+    #[command(flatten)]
+    vehicle: VehicleArg,
+    #[command(flatten)]
+    linkage: LinkageArgs,
+    #[command(flatten)]
+    sweep: SweepOpts,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum ObjectiveKind {
+    /// A_total, Eq. 13: area between ideal and actual inside angle over the sweep (deg·m).
+    Area,
+    /// E_total, Eq. 14: the course-weighted inside-wheel error (deg); needs weights.
+    Track,
+    /// Mileage lost, Eq. 17 (MPG); needs weights.
+    Mileage,
+}
+
+#[derive(Args, Debug)]
+struct SurfaceArgs {
+    #[command(flatten)]
+    vehicle: VehicleArg,
+    /// R3 grid, LO:HI:N in metres.
+    #[arg(long)]
+    r3: String,
+    /// AA grid, LO:HI:N in degrees.
+    #[arg(long)]
+    aa: String,
+    #[command(flatten)]
+    sweep: SweepOpts,
+    /// What to evaluate.
+    #[arg(long, value_enum, default_value_t = ObjectiveKind::Area)]
+    objective: ObjectiveKind,
+    /// Turn weights (CSV or Parquet with radius_m,length_m), for `track` and `mileage`.
+    #[arg(long)]
+    weights: Option<PathBuf>,
+    /// Mileage model, for `--objective mileage`.
+    #[arg(long, value_enum, default_value_t = Model::Paper)]
+    model: Model,
+    /// Parquet file to write the surface to.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+#[derive(Args, Debug)]
+struct OptimizeArgs {
+    #[command(flatten)]
+    vehicle: VehicleArg,
+    /// Turn weights (CSV or Parquet with radius_m,length_m).
+    #[arg(long)]
+    weights: Option<PathBuf>,
+    /// What to minimise.
+    #[arg(long, value_enum)]
+    objective: ObjectiveKind,
+    /// Mileage model used for `mileage`, the reported loss and the sensitivity.
+    #[arg(long, value_enum, default_value_t = Model::Paper)]
+    model: Model,
+    #[command(flatten)]
+    sweep: SweepOpts,
+}
+
+#[derive(Args, Debug)]
+struct MileageArgs {
+    #[command(flatten)]
+    vehicle: VehicleArg,
+    #[command(flatten)]
+    linkage: LinkageArgs,
+    /// Turn weights (CSV or Parquet with radius_m,length_m).
+    #[arg(long)]
+    weights: PathBuf,
+    /// How lateral force becomes lost mileage.
+    #[arg(long, value_enum, default_value_t = Model::Paper)]
+    model: Model,
+}
+
+/// The mileage model as the command line names it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum Model {
+    /// Eq. 17: the whole lateral force Cα·α is extra drag (the paper's model).
+    Paper,
+    /// Stricter: only the component along the direction of travel, Fy·sin α, costs energy.
+    Induced,
+}
+
+impl From<Model> for LossModel {
+    fn from(m: Model) -> Self {
+        match m {
+            Model::Paper => LossModel::Paper,
+            Model::Induced => LossModel::Induced,
+        }
+    }
+}
+
+pub fn run(cli: Cli) -> Result<()> {
+    let text = match &cli.command {
+        Command::Tire(a) => render(&tire(&cli, a)?, cli.format)?,
+        Command::Sweep(a) => render(&sweep(&cli, a)?, cli.format)?,
+        Command::Surface(a) => render(&surface_cmd(&cli, a)?, cli.format)?,
+        Command::Optimize(a) => render(&optimize_cmd(&cli, a)?, cli.format)?,
+        Command::Mileage(a) => render(&mileage_cmd(&cli, a)?, cli.format)?,
+    };
+    print!("{text}");
+    Ok(())
+}
+
+fn vehicle(cli: &Cli, a: &VehicleArg) -> Result<Vehicle> {
+    let v = load_vehicle(&cli.data_dir, &a.vehicle)?;
+    let c = v.cornering_stiffness();
+    if !c.in_validity_range {
+        let r = v.tire.validity;
+        eprintln!(
+            "warning: {}: {} is used at {:.4} kN and {:.2} bar, outside the range its coefficients hold for ({}–{} kN, {}–{} bar)",
+            v.name, v.tire_name, c.load_kn, c.pressure_bar, r.load_kn.0, r.load_kn.1, r.pressure_bar.0, r.pressure_bar.1
+        );
+    }
+    Ok(v)
+}
+
+fn build_linkage(v: &Vehicle, a: &LinkageArgs) -> Result<Linkage> {
+    let t = v.chassis.track_m();
+    let aa = a.aa.to_radians();
+    let l = match (a.r3, a.r2) {
+        (Some(r3), _) => Linkage::from_tie_rod(t, r3, aa),
+        (None, Some(r2)) => Linkage::from_arm(t, r2, aa),
+        (None, None) => bail!("give --r3 or --r2"),
+    };
+    l.with_context(|| format!("impossible linkage for {}", v.name))
+}
+
+/// The sweep the options ask for; `common_end` is the vehicle's required angle, used
+/// by `surface` and `optimize` unless the user says otherwise.
+fn sweep_of(o: &SweepOpts, common_end: Option<f64>) -> Result<Sweep> {
+    if o.points < 2 {
+        bail!("--points must be at least 2");
+    }
+    if !(o.start_deg > 0.0 && o.start_deg < 90.0) {
+        bail!(
+            "--start-deg must be between 0 and 90 degrees (exclusive), not {}",
+            o.start_deg
+        );
+    }
+    let end_rad = match (o.end_deg, o.to_lock) {
+        (Some(end), _) if !(end > o.start_deg && end < 90.0) => {
+            bail!(
+                "--end-deg {end} must lie between --start-deg {} and 90",
+                o.start_deg
+            )
+        }
+        (Some(end), _) => Some(end.to_radians()),
+        (None, true) => None,
+        (None, false) => common_end,
+    };
+    Ok(Sweep {
+        start_rad: o.start_deg.to_radians(),
+        end_rad,
+        points: o.points,
+    })
+}
+
+fn weights_of(path: &Option<PathBuf>, objective: ObjectiveKind) -> Result<Option<Weights>> {
+    match path {
+        Some(p) => Ok(Some(load_weights(p)?)),
+        None if objective != ObjectiveKind::Area => {
+            bail!(
+                "--objective {objective:?} needs --weights FILE",
+                objective = objective
+            )
+        }
+        None => Ok(None),
+    }
+}
+
+/// The objective as a closure in core units, and how its values are shown at the edge.
+fn objective_fn<'a>(
+    v: &'a Vehicle,
+    kind: ObjectiveKind,
+    sweep: Sweep,
+    weights: Option<&'a Weights>,
+    model: LossModel,
+) -> (Box<Objective<'a>>, fn(f64) -> f64) {
+    let ch = v.chassis;
+    let energy = v.energy();
+    match (kind, weights) {
+        (ObjectiveKind::Track, Some(w)) => (
+            Box::new(move |l: &Linkage| {
+                linkage::track_error_total(&ch, l, w)
+                    .ok()
+                    .map(|t| t.e_total_rad)
+            }),
+            f64::to_degrees,
+        ),
+        (ObjectiveKind::Mileage, Some(w)) => (
+            Box::new(move |l: &Linkage| {
+                mileage_loss(&ch, l, w, &energy, model)
+                    .ok()
+                    .map(|m| m.mpg_lost)
+            }),
+            |x| x,
+        ),
+        // Area, or a weighted objective without weights (rejected earlier by `weights_of`).
+        _ => (
+            Box::new(move |l: &Linkage| area_total(&ch, l, &sweep)),
+            f64::to_degrees,
+        ),
+    }
+}
+
+fn tire(cli: &Cli, a: &VehicleArg) -> Result<TireOut> {
+    let v = vehicle(cli, a)?;
+    let c = v.cornering_stiffness();
+    Ok(TireOut {
+        vehicle: v.name.clone(),
+        tire: v.tire_name.clone(),
+        cornering_stiffness_n_per_deg: c.n_per_deg(),
+        cornering_stiffness_n_per_rad: c.n_per_rad,
+        normal_load_kn: c.load_kn,
+        pressure_bar: c.pressure_bar,
+        in_validity_range: c.in_validity_range,
+    })
+}
+
+fn sweep(cli: &Cli, a: &SweepArgs) -> Result<SweepOut> {
+    let v = vehicle(cli, &a.vehicle)?;
+    let l = build_linkage(&v, &a.linkage)?;
+    let s = sweep_of(&a.sweep, None)?;
+    let poses = s.poses(&v.chassis, &l).with_context(|| {
+        format!(
+            "the linkage locks at {:.3}°, before the sweep's end",
+            l.lock_outside_rad().to_degrees(),
+        )
+    })?;
+    Ok(SweepOut {
+        r2_m: l.r2_m(),
+        r3_m: l.r3_m(),
+        aa_deg: l.aa_rad().to_degrees(),
+        lock_outside_deg: l.lock_outside_rad().to_degrees(),
+        lock_radius_m: radius_for_outside_m(&v.chassis, l.lock_outside_rad()),
+        area_total_deg_m: area_total(&v.chassis, &l, &s).map(f64::to_degrees),
+        points: poses.iter().map(PointOut::from).collect(),
+    })
+}
+
+/// Parses `LO:HI:N`.
+fn grid(spec: &str, what: &str) -> Result<(f64, f64, usize)> {
+    let parts: Vec<&str> = spec.split(':').collect();
+    let bad = || format!("--{what} `{spec}`: expected LO:HI:N, for example 0.3:0.6:100");
+    if parts.len() != 3 {
+        bail!(bad());
+    }
+    let lo: f64 = parts[0].trim().parse().with_context(bad)?;
+    let hi: f64 = parts[1].trim().parse().with_context(bad)?;
+    let n: usize = parts[2].trim().parse().with_context(bad)?;
+    if !(lo.is_finite() && hi.is_finite() && lo <= hi && n >= 1) {
+        bail!("--{what} `{spec}`: need LO <= HI and N >= 1");
+    }
+    Ok((lo, hi, n))
+}
+
+fn surface_cmd(cli: &Cli, a: &SurfaceArgs) -> Result<SurfaceOut> {
+    let v = vehicle(cli, &a.vehicle)?;
+    let (r3_lo, r3_hi, r3_n) = grid(&a.r3, "r3")?;
+    let (aa_lo, aa_hi, aa_n) = grid(&a.aa, "aa")?;
+    let s = sweep_of(&a.sweep, v.required_outside_rad())?;
+    let weights = weights_of(&a.weights, a.objective)?;
+    let (objective, to_edge) = objective_fn(&v, a.objective, s, weights.as_ref(), a.model.into());
+    let r3 = linspace(r3_lo, r3_hi, r3_n);
+    let aa: Vec<f64> = linspace(aa_lo, aa_hi, aa_n)
+        .into_iter()
+        .map(f64::to_radians)
+        .collect();
+    let surf = surface(&v.chassis, &r3, &aa, &*objective);
+    write_surface_parquet(&a.out, &surf, to_edge)?;
+    let best = surf
+        .best()
+        .context("no cell of the grid is a linkage that can be evaluated (check R3 < track and 0 < AA < 90°)")?;
+    let valley = surf.valley();
+    let fit = valley_fit(&valley);
+    Ok(SurfaceOut {
+        objective: format!("{:?}", a.objective).to_lowercase(),
+        out: a.out.display().to_string(),
+        cells: surf.cells.len(),
+        best: CellOut {
+            r3_m: best.r3_m,
+            aa_deg: best.aa_rad.to_degrees(),
+            value: to_edge(best.value.expect("best has a value")),
+        },
+        valley: valley
+            .iter()
+            .map(|p| CellOut {
+                r3_m: p.r3_m,
+                aa_deg: p.aa_rad.to_degrees(),
+                value: to_edge(p.value),
+            })
+            .collect(),
+        fit: fit.map(|(slope, intercept)| FitOut {
+            slope_deg_per_m: slope.to_degrees(),
+            intercept_deg: intercept.to_degrees(),
+        }),
+    })
+}
+
+fn optimize_cmd(cli: &Cli, a: &OptimizeArgs) -> Result<OptimizeOut> {
+    let v = vehicle(cli, &a.vehicle)?;
+    let s = sweep_of(&a.sweep, v.required_outside_rad())?;
+    let weights = weights_of(&a.weights, a.objective)?;
+    let model: LossModel = a.model.into();
+    let (objective, to_edge) = objective_fn(&v, a.objective, s, weights.as_ref(), model);
+    let space = DesignSpace::for_chassis(&v.chassis);
+    let best = optimize(
+        &v.chassis,
+        space,
+        v.constraints(),
+        Precision::default(),
+        &*objective,
+    )
+    .with_context(|| format!("optimizing {} for {:?}", v.name, a.objective))?;
+    let l = best.linkage;
+    let energy = v.energy();
+    let loss = weights
+        .as_ref()
+        .map(|w| mileage_loss(&v.chassis, &l, w, &energy, model))
+        .transpose()?;
+    let sens = weights
+        .as_ref()
+        .map(|w| sensitivity(&v.chassis, &l, w, &energy, model))
+        .transpose()?;
+    let current = match (&weights, v.current_linkage) {
+        (Some(w), Some(c)) => Some(
+            mileage_loss(&v.chassis, &c, w, &energy, model)
+                .map(|m| CurrentOut {
+                    r3_m: c.r3_m(),
+                    aa_deg: c.aa_rad().to_degrees(),
+                    r2_m: c.r2_m(),
+                    mpg_lost: m.mpg_lost,
+                    mpg_lost_pct: m.mpg_lost_pct,
+                })
+                .context("the vehicle's current linkage cannot steer this course")?,
+        ),
+        _ => None,
+    };
+    Ok(OptimizeOut {
+        vehicle: v.name.clone(),
+        objective: format!("{:?}", a.objective).to_lowercase(),
+        r3_m: l.r3_m(),
+        aa_deg: l.aa_rad().to_degrees(),
+        r2_m: l.r2_m(),
+        value: to_edge(best.value),
+        e_total_deg: loss.as_ref().map(|m| m.e_total_rad.to_degrees()),
+        mpg_lost: loss.as_ref().map(|m| m.mpg_lost),
+        mpg_lost_pct: loss.as_ref().map(|m| m.mpg_lost_pct),
+        lock_outside_deg: l.lock_outside_rad().to_degrees(),
+        lock_radius_m: radius_for_outside_m(&v.chassis, l.lock_outside_rad()),
+        near_optimal: NearOut {
+            within_pct: Precision::default().near_fraction * 100.0,
+            r3_m: [best.near.r3_m.0, best.near.r3_m.1],
+            aa_deg: [
+                best.near.aa_rad.0.to_degrees(),
+                best.near.aa_rad.1.to_degrees(),
+            ],
+        },
+        sensitivity: sens.map(|s| SensOut {
+            mpg_per_mm_r3: s.mpg_per_mm_r3,
+            mpg_per_deg_aa: s.mpg_per_deg_aa,
+        }),
+        current,
+    })
+}
+
+fn mileage_cmd(cli: &Cli, a: &MileageArgs) -> Result<MileageOut> {
+    let v = vehicle(cli, &a.vehicle)?;
+    let l = build_linkage(&v, &a.linkage)?;
+    let w = load_weights(&a.weights)?;
+    let m = mileage_loss(&v.chassis, &l, &w, &v.energy(), a.model.into()).with_context(|| {
+        format!(
+            "{}: the linkage cannot steer this course",
+            a.weights.display()
+        )
+    })?;
+    Ok(MileageOut {
+        model: format!("{:?}", a.model).to_lowercase(),
+        mpg_lost: m.mpg_lost,
+        mpg_lost_pct: m.mpg_lost_pct,
+        e_total_deg: m.e_total_rad.to_degrees(),
+        straight_weight: w.straight_weight(),
+        turns: m
+            .turns
+            .iter()
+            .map(|t| TurnOut {
+                radius_m: t.radius_m,
+                weight: t.weight,
+                slip_deg: t.slip_rad.to_degrees(),
+                lateral_force_n: t.lateral_force_n,
+            })
+            .collect(),
+    })
+}

@@ -1,0 +1,309 @@
+//! Output records: what each command prints, with units in the field names.
+
+use super::format::{num, Render};
+use ackertrack::linkage::SweepPoint;
+use serde::Serialize;
+
+#[derive(Serialize)]
+pub struct TireOut {
+    pub vehicle: String,
+    pub tire: String,
+    pub cornering_stiffness_n_per_deg: f64,
+    pub cornering_stiffness_n_per_rad: f64,
+    pub normal_load_kn: f64,
+    pub pressure_bar: f64,
+    pub in_validity_range: bool,
+}
+
+impl Render for TireOut {
+    fn summary(&self) -> Vec<(&'static str, String)> {
+        vec![
+            ("vehicle", self.vehicle.clone()),
+            ("tire", self.tire.clone()),
+            (
+                "cornering_stiffness_n_per_deg",
+                format!("{:.3}", self.cornering_stiffness_n_per_deg),
+            ),
+            (
+                "cornering_stiffness_n_per_rad",
+                format!("{:.1}", self.cornering_stiffness_n_per_rad),
+            ),
+            ("normal_load_kn", format!("{:.4}", self.normal_load_kn)),
+            ("pressure_bar", format!("{:.2}", self.pressure_bar)),
+            ("in_validity_range", self.in_validity_range.to_string()),
+        ]
+    }
+    fn rows(&self) -> (Vec<&'static str>, Vec<Vec<String>>) {
+        (vec![], vec![])
+    }
+}
+
+#[derive(Serialize)]
+pub struct PointOut {
+    pub outside_deg: f64,
+    pub inside_deg: f64,
+    pub ideal_inside_deg: f64,
+    pub radius_m: f64,
+    pub error_deg: f64,
+    pub error_pct: f64,
+}
+
+impl From<&SweepPoint> for PointOut {
+    fn from(p: &SweepPoint) -> Self {
+        Self {
+            outside_deg: p.outside_rad.to_degrees(),
+            inside_deg: p.inside_rad.to_degrees(),
+            ideal_inside_deg: p.ideal_inside_rad.to_degrees(),
+            radius_m: p.radius_m,
+            error_deg: p.error_rad.to_degrees(),
+            error_pct: p.error_pct,
+        }
+    }
+}
+
+#[derive(Serialize)]
+pub struct SweepOut {
+    pub r2_m: f64,
+    pub r3_m: f64,
+    pub aa_deg: f64,
+    pub lock_outside_deg: f64,
+    pub lock_radius_m: f64,
+    pub area_total_deg_m: Option<f64>,
+    pub points: Vec<PointOut>,
+}
+
+impl Render for SweepOut {
+    fn summary(&self) -> Vec<(&'static str, String)> {
+        vec![
+            ("r2_m", format!("{:.5}", self.r2_m)),
+            ("r3_m", format!("{:.5}", self.r3_m)),
+            ("aa_deg", format!("{:.4}", self.aa_deg)),
+            ("lock_outside_deg", format!("{:.3}", self.lock_outside_deg)),
+            ("lock_radius_m", format!("{:.3}", self.lock_radius_m)),
+            ("area_total_deg_m", num(self.area_total_deg_m, 4)),
+        ]
+    }
+    fn rows(&self) -> (Vec<&'static str>, Vec<Vec<String>>) {
+        (
+            vec![
+                "outside_deg",
+                "inside_deg",
+                "ideal_inside_deg",
+                "radius_m",
+                "error_deg",
+                "error_pct",
+            ],
+            self.points
+                .iter()
+                .map(|p| {
+                    vec![
+                        format!("{:.4}", p.outside_deg),
+                        format!("{:.4}", p.inside_deg),
+                        format!("{:.4}", p.ideal_inside_deg),
+                        format!("{:.3}", p.radius_m),
+                        format!("{:.5}", p.error_deg),
+                        format!("{:.4}", p.error_pct),
+                    ]
+                })
+                .collect(),
+        )
+    }
+}
+
+#[derive(Serialize)]
+pub struct CellOut {
+    pub r3_m: f64,
+    pub aa_deg: f64,
+    pub value: f64,
+}
+
+#[derive(Serialize)]
+pub struct FitOut {
+    pub slope_deg_per_m: f64,
+    pub intercept_deg: f64,
+}
+
+#[derive(Serialize)]
+pub struct SurfaceOut {
+    pub objective: String,
+    pub out: String,
+    pub cells: usize,
+    pub best: CellOut,
+    pub valley: Vec<CellOut>,
+    pub fit: Option<FitOut>,
+}
+
+impl Render for SurfaceOut {
+    fn summary(&self) -> Vec<(&'static str, String)> {
+        vec![
+            ("objective", self.objective.clone()),
+            ("written", format!("{} ({} cells)", self.out, self.cells)),
+            (
+                "best",
+                format!(
+                    "r3 {:.4} m, aa {:.3}°, value {:.6}",
+                    self.best.r3_m, self.best.aa_deg, self.best.value
+                ),
+            ),
+            (
+                "valley fit",
+                self.fit.as_ref().map_or("-".into(), |f| {
+                    format!(
+                        "aa = {:.4}°/m × r3 + {:.4}°",
+                        f.slope_deg_per_m, f.intercept_deg
+                    )
+                }),
+            ),
+        ]
+    }
+    fn rows(&self) -> (Vec<&'static str>, Vec<Vec<String>>) {
+        (
+            vec!["r3_m", "aa_deg", "value"],
+            self.valley
+                .iter()
+                .map(|c| {
+                    vec![
+                        format!("{:.5}", c.r3_m),
+                        format!("{:.4}", c.aa_deg),
+                        format!("{:.6}", c.value),
+                    ]
+                })
+                .collect(),
+        )
+    }
+}
+
+#[derive(Serialize)]
+pub struct NearOut {
+    pub within_pct: f64,
+    pub r3_m: [f64; 2],
+    pub aa_deg: [f64; 2],
+}
+
+#[derive(Serialize)]
+pub struct SensOut {
+    pub mpg_per_mm_r3: f64,
+    pub mpg_per_deg_aa: f64,
+}
+
+#[derive(Serialize)]
+pub struct CurrentOut {
+    pub r3_m: f64,
+    pub aa_deg: f64,
+    pub r2_m: f64,
+    pub mpg_lost: f64,
+    pub mpg_lost_pct: f64,
+}
+
+#[derive(Serialize)]
+pub struct OptimizeOut {
+    pub vehicle: String,
+    pub objective: String,
+    pub r3_m: f64,
+    pub aa_deg: f64,
+    pub r2_m: f64,
+    pub value: f64,
+    pub e_total_deg: Option<f64>,
+    pub mpg_lost: Option<f64>,
+    pub mpg_lost_pct: Option<f64>,
+    pub lock_outside_deg: f64,
+    pub lock_radius_m: f64,
+    pub near_optimal: NearOut,
+    pub sensitivity: Option<SensOut>,
+    pub current: Option<CurrentOut>,
+}
+
+impl Render for OptimizeOut {
+    fn summary(&self) -> Vec<(&'static str, String)> {
+        let mut s = vec![
+            ("vehicle", self.vehicle.clone()),
+            ("objective", self.objective.clone()),
+            ("r3_m", format!("{:.5}", self.r3_m)),
+            ("aa_deg", format!("{:.4}", self.aa_deg)),
+            ("r2_m", format!("{:.5}", self.r2_m)),
+            ("value", format!("{:.6}", self.value)),
+            ("e_total_deg", num(self.e_total_deg, 6)),
+            ("mpg_lost", num(self.mpg_lost, 4)),
+            ("mpg_lost_pct", num(self.mpg_lost_pct, 5)),
+            ("lock_outside_deg", format!("{:.3}", self.lock_outside_deg)),
+            ("lock_radius_m", format!("{:.3}", self.lock_radius_m)),
+            (
+                "near_optimal",
+                format!(
+                    "within {}%: r3 {:.4}..{:.4} m, aa {:.3}..{:.3}°",
+                    self.near_optimal.within_pct,
+                    self.near_optimal.r3_m[0],
+                    self.near_optimal.r3_m[1],
+                    self.near_optimal.aa_deg[0],
+                    self.near_optimal.aa_deg[1]
+                ),
+            ),
+        ];
+        if let Some(x) = &self.sensitivity {
+            s.push(("mpg_per_mm_r3", format!("{:.5}", x.mpg_per_mm_r3)));
+            s.push((
+                "mpg_per_0.1deg_aa",
+                format!("{:.5}", x.mpg_per_deg_aa / 10.0),
+            ));
+        }
+        if let Some(c) = &self.current {
+            s.push((
+                "current",
+                format!(
+                    "r3 {:.4} m, aa {:.3}°: {:.4} MPG lost ({:.4}%)",
+                    c.r3_m, c.aa_deg, c.mpg_lost, c.mpg_lost_pct
+                ),
+            ));
+        }
+        s
+    }
+    fn rows(&self) -> (Vec<&'static str>, Vec<Vec<String>>) {
+        (vec![], vec![])
+    }
+}
+
+#[derive(Serialize)]
+pub struct TurnOut {
+    pub radius_m: f64,
+    pub weight: f64,
+    pub slip_deg: f64,
+    pub lateral_force_n: f64,
+}
+
+#[derive(Serialize)]
+pub struct MileageOut {
+    pub model: String,
+    pub mpg_lost: f64,
+    pub mpg_lost_pct: f64,
+    pub e_total_deg: f64,
+    pub straight_weight: f64,
+    pub turns: Vec<TurnOut>,
+}
+
+impl Render for MileageOut {
+    fn summary(&self) -> Vec<(&'static str, String)> {
+        vec![
+            ("model", self.model.clone()),
+            ("mpg_lost", format!("{:.4}", self.mpg_lost)),
+            ("mpg_lost_pct", format!("{:.5}", self.mpg_lost_pct)),
+            ("e_total_deg", format!("{:.6}", self.e_total_deg)),
+            ("straight_weight", format!("{:.4}", self.straight_weight)),
+        ]
+    }
+    fn rows(&self) -> (Vec<&'static str>, Vec<Vec<String>>) {
+        (
+            vec!["radius_m", "weight", "slip_deg", "lateral_force_n"],
+            self.turns
+                .iter()
+                .map(|t| {
+                    vec![
+                        format!("{:.2}", t.radius_m),
+                        format!("{:.4}", t.weight),
+                        format!("{:.5}", t.slip_deg),
+                        format!("{:.3}", t.lateral_force_n),
+                    ]
+                })
+                .collect(),
+        )
+    }
+}

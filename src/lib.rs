@@ -1,0 +1,26 @@
+//! # ackertrack
+//!
+//! Course-weighted design of trapezoidal (Ackermann) steering linkages for
+//! ultra-high-mileage vehicles, after "Optimization of Steering Geometry for
+//! Ultra-High-Mileage Vehicles" (equation numbers in the docs refer to it).
+//!
+//! The core — [`linkage`], [`tire`], [`mileage`], [`weights`], [`vehicle`] — is pure:
+//! values in, values out. [`pipeline`] is the only module that touches the disk.
+//!
+//! ```
+//! use ackertrack::linkage::{optimize, area_total, Chassis, Constraints, DesignSpace, Precision, Sweep};
+//! let chassis = Chassis::new(0.6255, 1.6).unwrap();
+//! let sweep = Sweep::default();
+//! let area = |l: &ackertrack::linkage::Linkage| area_total(&chassis, l, &sweep);
+//! let best = optimize(&chassis, DesignSpace::for_chassis(&chassis), Constraints::default(),
+//!                     Precision::default(), &area).unwrap();
+//! assert!(best.linkage.r3_m() < chassis.track_m());
+//! ```
+#![warn(missing_docs)]
+
+pub mod linkage;
+pub mod mileage;
+pub mod pipeline;
+pub mod tire;
+pub mod vehicle;
+pub mod weights;

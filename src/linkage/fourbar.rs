@@ -1,0 +1,400 @@
+//! Position analysis of the trapezoidal four-bar (the paper's Eqs. 3–11).
+//!
+//! The paper solves the chain with the laws of sines and cosines (Eqs. 4–9). `asin`
+//! only returns angles up to 90°, so that form silently picks the wrong branch once a
+//! triangle turns obtuse. Here the same chain is solved in `atan2` form, valid over the
+//! whole motion from straight ahead to lock:
+//!
+//! * the driven (outside, right in a left turn) arm end sits at `d` from the inside
+//!   kingpin, with `|d|² = e² = T² + R2² + 2 T R2 sin(δo − AA)` (Eq. 4 with
+//!   `θ2 = 90° + δo − AA`, Eq. 10);
+//! * the inside arm makes the angle `ψ` with `d`, from the triangle `(e, R4, R3)`:
+//!   `e cos ψ = (R4² + e² − R3²) / (2 R4)`, `e sin ψ = √(e² − (e cos ψ)²)` (Eqs. 6–7);
+//! * the inside wheel angle is the arm's rotation from its straight-ahead direction,
+//!   `δi = atan2(d) − ψ + 90° − AA` (Eq. 9).
+//!
+//! Lock (Eq. 11) is reached when the tie rod and the inside arm are collinear,
+//! `e = R3 + R4`, i.e. `sin(δlock − AA) = ((R3 + R4)² − T² − R4²) / (2 T R4)`.
+
+use super::Chassis;
+use std::f64::consts::FRAC_PI_2;
+
+/// A linkage that cannot be built or does not fit its chassis.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LinkageError {
+    /// The track must be positive.
+    #[error("track {track_m} m must be positive")]
+    Track {
+        /// The rejected track.
+        track_m: f64,
+    },
+    /// The wheelbase must be positive.
+    #[error("wheelbase {wheelbase_m} m must be positive")]
+    Wheelbase {
+        /// The rejected wheelbase.
+        wheelbase_m: f64,
+    },
+    /// The Ackermann angle must lie strictly between 0° and 90°.
+    #[error("Ackermann angle {aa_deg}° must be between 0° and 90° (exclusive)")]
+    AckermannAngle {
+        /// The rejected angle, degrees.
+        aa_deg: f64,
+    },
+    /// The tie rod must be shorter than the track and longer than zero.
+    #[error(
+        "tie rod R3 = {r3_m} m must be longer than 0 and shorter than the track T = {track_m} m"
+    )]
+    TieRod {
+        /// The rejected tie-rod length.
+        r3_m: f64,
+        /// The track it must be shorter than.
+        track_m: f64,
+    },
+    /// The steering arms are so long that they would meet or cross at straight ahead.
+    #[error("steering arms R2 = {r2_m} m at AA = {aa_deg}° cannot assemble on a track of {track_m} m (they would need a tie rod of {r3_m} m)")]
+    Arms {
+        /// The rejected arm length.
+        r2_m: f64,
+        /// The Ackermann angle it was combined with, degrees.
+        aa_deg: f64,
+        /// The track.
+        track_m: f64,
+        /// The tie-rod length Eq. 3 would need.
+        r3_m: f64,
+    },
+}
+
+/// Which way the vehicle turns.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Turn {
+    /// Counter-clockwise seen from above; the right wheel is outside.
+    Left,
+    /// Clockwise seen from above; the left wheel is outside.
+    Right,
+}
+
+/// Both wheel angles, positive to the left (counter-clockwise seen from above).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WheelAngles {
+    /// Left wheel angle, radians.
+    pub left_rad: f64,
+    /// Right wheel angle, radians.
+    pub right_rad: f64,
+}
+
+/// A trapezoidal steering four-bar that can be built: `0 < R3 < T`, `0 < AA < 90°`,
+/// and `R2 = R4` from Eq. 3. Invalid linkages cannot be constructed.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Linkage {
+    track_m: f64,
+    r2_m: f64,
+    r3_m: f64,
+    aa_rad: f64,
+    sin_aa: f64,
+    cos_aa: f64,
+    lock_outside_rad: f64,
+}
+
+impl Linkage {
+    /// A linkage given its tie-rod length `R3` and Ackermann angle; `R2` follows from Eq. 3.
+    ///
+    /// ```
+    /// use ackertrack::linkage::Linkage;
+    /// let l = Linkage::from_tie_rod(0.6255, 0.55, 11f64.to_radians()).unwrap();
+    /// assert!((l.r2_m() - 0.0755 / 2.0 / 11f64.to_radians().sin()).abs() < 1e-12);
+    /// assert!(Linkage::from_tie_rod(0.6255, 0.7, 0.2).is_err()); // R3 >= T
+    /// ```
+    pub fn from_tie_rod(track_m: f64, r3_m: f64, aa_rad: f64) -> Result<Self, LinkageError> {
+        check_track_and_angle(track_m, aa_rad)?;
+        if !(r3_m.is_finite() && r3_m > 0.0 && r3_m < track_m) {
+            return Err(LinkageError::TieRod { r3_m, track_m });
+        }
+        let r2_m = (track_m - r3_m) / (2.0 * aa_rad.sin());
+        Ok(Self::build(track_m, r2_m, r3_m, aa_rad))
+    }
+
+    /// A linkage given its steering-arm length `R2` and Ackermann angle; `R3` follows
+    /// from Eq. 3. Arms so long that `R3 ≤ 0` cannot assemble.
+    pub fn from_arm(track_m: f64, r2_m: f64, aa_rad: f64) -> Result<Self, LinkageError> {
+        check_track_and_angle(track_m, aa_rad)?;
+        let r3_m = track_m - 2.0 * r2_m * aa_rad.sin();
+        if !(r2_m.is_finite() && r2_m > 0.0 && r3_m > 0.0) {
+            return Err(LinkageError::Arms {
+                r2_m,
+                aa_deg: aa_rad.to_degrees(),
+                track_m,
+                r3_m,
+            });
+        }
+        Ok(Self::build(track_m, r2_m, r3_m, aa_rad))
+    }
+
+    fn build(track_m: f64, r2_m: f64, r3_m: f64, aa_rad: f64) -> Self {
+        let (sin_aa, cos_aa) = aa_rad.sin_cos();
+        let reach = r3_m + r2_m;
+        let s = (reach * reach - track_m * track_m - r2_m * r2_m) / (2.0 * track_m * r2_m);
+        // 0 < R3 < T guarantees -1 <= s < 1 (see the module docs); clamp rounding only.
+        let lock_outside_rad = aa_rad + s.clamp(-1.0, 1.0).asin();
+        Self {
+            track_m,
+            r2_m,
+            r3_m,
+            aa_rad,
+            sin_aa,
+            cos_aa,
+            lock_outside_rad,
+        }
+    }
+
+    /// The track `T = R1` this linkage was built for, metres.
+    pub fn track_m(&self) -> f64 {
+        self.track_m
+    }
+    /// Steering-arm length `R2 = R4`, metres.
+    pub fn r2_m(&self) -> f64 {
+        self.r2_m
+    }
+    /// Tie-rod length `R3`, metres.
+    pub fn r3_m(&self) -> f64 {
+        self.r3_m
+    }
+    /// Ackermann angle `AA`, radians.
+    pub fn aa_rad(&self) -> f64 {
+        self.aa_rad
+    }
+
+    /// Outside-wheel angle at which the mechanism locks (Eq. 11), radians.
+    pub fn lock_outside_rad(&self) -> f64 {
+        self.lock_outside_rad
+    }
+
+    /// Inside-wheel angle for the outside (driving) wheel at `outside_rad`, or `None`
+    /// outside `[0, lock]`.
+    pub fn inside_rad(&self, outside_rad: f64) -> Option<f64> {
+        if !(0.0..=self.lock_outside_rad).contains(&outside_rad) {
+            return None;
+        }
+        let (s, c) = outside_rad.sin_cos();
+        let (wx, wy) = self.inside_direction(s, c);
+        Some(wy.atan2(wx))
+    }
+
+    /// Both wheel angles for a turn in either direction with the outside wheel at
+    /// `outside_rad` (≥ 0). The mechanism is symmetric, so a right turn mirrors a left one.
+    pub fn wheel_angles(&self, turn: Turn, outside_rad: f64) -> Option<WheelAngles> {
+        let inside = self.inside_rad(outside_rad)?;
+        Some(match turn {
+            Turn::Left => WheelAngles {
+                left_rad: inside,
+                right_rad: outside_rad,
+            },
+            Turn::Right => WheelAngles {
+                left_rad: -outside_rad,
+                right_rad: -inside,
+            },
+        })
+    }
+
+    /// Inside-wheel error `δideal − δinside` for the outside wheel at the angle whose
+    /// sine and cosine are `(s, c)`, without the range check. This is the kernel every
+    /// metric and the surface share: one square root and one `atan2`.
+    #[inline(always)]
+    pub(crate) fn error_at(&self, chassis: &Chassis, s: f64, c: f64) -> f64 {
+        let (wx, wy) = self.inside_direction(s, c);
+        // Ideal inside direction, Eq. 2 without the radius (see `ideal_inside_rad`).
+        let wb = chassis.wheelbase_m();
+        let vx = wb * c - chassis.track_m() * s;
+        let vy = wb * s;
+        (wx * vy - wy * vx).atan2(wx * vx + wy * vy)
+    }
+
+    /// Direction (unnormalised) of the inside wheel, measured from straight ahead.
+    #[inline(always)]
+    fn inside_direction(&self, s: f64, c: f64) -> (f64, f64) {
+        let (t, r2, r3) = (self.track_m, self.r2_m, self.r3_m);
+        // sin and cos of (δo − AA).
+        let sd = s * self.cos_aa - c * self.sin_aa;
+        let cd = c * self.cos_aa + s * self.sin_aa;
+        // Driven arm end, seen from the inside kingpin.
+        let dx = t + r2 * sd;
+        let dy = -r2 * cd;
+        let e2 = dx * dx + dy * dy;
+        // e·cos ψ and e·sin ψ; the common factor e does not change any angle below.
+        let k = (r2 * r2 + e2 - r3 * r3) / (2.0 * r2);
+        let m = (e2 - k * k).max(0.0).sqrt();
+        // Rotate d by (90° − AA − ψ): cos = sin(AA + ψ), sin = cos(AA + ψ), times e.
+        let cr = self.sin_aa * k + self.cos_aa * m;
+        let sr = self.cos_aa * k - self.sin_aa * m;
+        (cr * dx - sr * dy, sr * dx + cr * dy)
+    }
+}
+
+fn check_track_and_angle(track_m: f64, aa_rad: f64) -> Result<(), LinkageError> {
+    if !(track_m.is_finite() && track_m > 0.0) {
+        return Err(LinkageError::Track { track_m });
+    }
+    if !(aa_rad.is_finite() && aa_rad > 0.0 && aa_rad < FRAC_PI_2) {
+        return Err(LinkageError::AckermannAngle {
+            aa_deg: aa_rad.to_degrees(),
+        });
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    const T: f64 = 0.6255;
+
+    /// An independent solution in explicit coordinates: place every joint, intersect
+    /// the inside arm's circle with the tie rod's, and read the wheel angles off the arms.
+    /// `turn` picks which wheel drives; the result is (left, right), positive to the left.
+    fn coordinates(l: &Linkage, turn: Turn, outside: f64) -> (f64, f64) {
+        let (t, r2, r3, aa) = (l.track_m(), l.r2_m(), l.r3_m(), l.aa_rad());
+        let kl = (-t / 2.0, 0.0);
+        let kr = (t / 2.0, 0.0);
+        // Straight-ahead arm directions, angles from the +x axis.
+        let left0 = -FRAC_PI_2 + aa;
+        let right0 = -FRAC_PI_2 - aa;
+        let (driver_k, driver0, other_k, other0, rot) = match turn {
+            Turn::Left => (kr, right0, kl, left0, outside),
+            Turn::Right => (kl, left0, kr, right0, -outside),
+        };
+        let p = (
+            driver_k.0 + r2 * (driver0 + rot).cos(),
+            driver_k.1 + r2 * (driver0 + rot).sin(),
+        );
+        // Circle (other_k, r2) ∩ circle (p, r3).
+        let (dx, dy) = (p.0 - other_k.0, p.1 - other_k.1);
+        let d = (dx * dx + dy * dy).sqrt();
+        let a = (r2 * r2 - r3 * r3 + d * d) / (2.0 * d);
+        let h = (r2 * r2 - a * a).max(0.0).sqrt();
+        let (mx, my) = (other_k.0 + a * dx / d, other_k.1 + a * dy / d);
+        let cands = [
+            (mx + h * dy / d, my - h * dx / d),
+            (mx - h * dy / d, my + h * dx / d),
+        ];
+        // The assembly branch: at straight ahead the arm end lies clockwise of the line
+        // from its kingpin to the driven joint for the left wheel, counter-clockwise for
+        // the right one; the linkage never passes through the collinear pose before lock.
+        let side = |q: (f64, f64)| dx * (q.1 - other_k.1) - dy * (q.0 - other_k.0);
+        let want_cw = turn == Turn::Left;
+        let q = if (side(cands[0]) < 0.0) == want_cw {
+            cands[0]
+        } else {
+            cands[1]
+        };
+        let other_angle = (q.1 - other_k.1).atan2(q.0 - other_k.0) - other0;
+        match turn {
+            Turn::Left => (other_angle, outside),
+            Turn::Right => (-outside, other_angle),
+        }
+    }
+
+    fn psu_like() -> Linkage {
+        Linkage::from_tie_rod(T, 0.55, 11f64.to_radians()).unwrap()
+    }
+
+    #[test]
+    fn eq3_and_parallel_tie_rod_at_straight_ahead() {
+        let l = psu_like();
+        assert!((l.r3_m() - (T - 2.0 * l.r2_m() * l.aa_rad().sin())).abs() < 1e-15);
+        assert!(l.inside_rad(0.0).unwrap().abs() < 1e-14);
+    }
+
+    #[test]
+    fn impossible_linkages_are_rejected() {
+        assert!(matches!(
+            Linkage::from_tie_rod(T, T, 0.2),
+            Err(LinkageError::TieRod { .. })
+        ));
+        assert!(matches!(
+            Linkage::from_tie_rod(T, 0.5, 0.0),
+            Err(LinkageError::AckermannAngle { .. })
+        ));
+        assert!(matches!(
+            Linkage::from_tie_rod(T, 0.5, -0.1),
+            Err(LinkageError::AckermannAngle { .. })
+        ));
+        assert!(matches!(
+            Linkage::from_arm(T, 2.0, 0.3),
+            Err(LinkageError::Arms { .. })
+        ));
+        assert!(Linkage::from_tie_rod(T, f64::NAN, 0.2).is_err());
+    }
+
+    #[test]
+    fn lock_is_where_e_equals_r3_plus_r4() {
+        let l = psu_like();
+        let lock = l.lock_outside_rad();
+        let e2 = T * T + l.r2_m().powi(2) + 2.0 * T * l.r2_m() * (lock - l.aa_rad()).sin();
+        assert!((e2.sqrt() - (l.r3_m() + l.r2_m())).abs() < 1e-12);
+        assert!(l.inside_rad(lock).is_some());
+        assert!(l.inside_rad(lock + 1e-9).is_none());
+        assert!(l.inside_rad(-1e-9).is_none());
+    }
+
+    #[test]
+    fn paper_law_of_sines_form_agrees_where_its_branches_are_valid() {
+        // Eqs. 4–9 literally, for a moderate angle where every asin is on its principal branch.
+        let l = psu_like();
+        let (r1, r2, r3, aa) = (T, l.r2_m(), l.r3_m(), l.aa_rad());
+        let outside = 5f64.to_radians();
+        let theta2 = outside - aa + FRAC_PI_2; // Eq. 10
+        let e = (r1 * r1 + r2 * r2 - 2.0 * r1 * r2 * theta2.cos()).sqrt(); // Eq. 4
+        let alpha = (r2 * theta2.sin() / e).asin(); // Eq. 5
+        let gamma = ((r3 * r3 + r2 * r2 - e * e) / (2.0 * r3 * r2)).acos(); // Eq. 6
+        let beta = (r3 * gamma.sin() / e).asin(); // Eq. 7
+        let inside = (alpha + beta + aa - FRAC_PI_2).abs(); // Eq. 9
+        assert!((l.inside_rad(outside).unwrap() - inside).abs() < 1e-12);
+    }
+
+    proptest! {
+        #[test]
+        fn agrees_with_circle_intersection(
+            r3 in 0.05f64..0.62,
+            aa_deg in 1.0f64..60.0,
+            frac in 0.0f64..=1.0,
+        ) {
+            let l = Linkage::from_tie_rod(T, r3, aa_deg.to_radians()).unwrap();
+            let outside = frac * l.lock_outside_rad();
+            let inside = l.inside_rad(outside).unwrap();
+            let (left, _) = coordinates(&l, Turn::Left, outside);
+            prop_assert!((inside - left).abs() < 1e-9, "{inside} vs {left}");
+        }
+
+        #[test]
+        fn right_turns_mirror_left_turns(
+            r3 in 0.05f64..0.62,
+            aa_deg in 1.0f64..60.0,
+            frac in 0.0f64..=1.0,
+        ) {
+            let l = Linkage::from_tie_rod(T, r3, aa_deg.to_radians()).unwrap();
+            let outside = frac * l.lock_outside_rad();
+            let w = l.wheel_angles(Turn::Right, outside).unwrap();
+            let (left, right) = coordinates(&l, Turn::Right, outside);
+            prop_assert!((w.left_rad - left).abs() < 1e-9);
+            prop_assert!((w.right_rad - right).abs() < 1e-9);
+            let wl = l.wheel_angles(Turn::Left, outside).unwrap();
+            prop_assert!((wl.left_rad + w.right_rad).abs() < 1e-12);
+            prop_assert!((wl.right_rad + w.left_rad).abs() < 1e-12);
+        }
+
+        #[test]
+        fn inside_angle_grows_with_outside_angle(
+            r3 in 0.05f64..0.62,
+            aa_deg in 1.0f64..60.0,
+        ) {
+            let l = Linkage::from_tie_rod(T, r3, aa_deg.to_radians()).unwrap();
+            let n = 200;
+            let mut last = -1.0;
+            for i in 0..=n {
+                let inside = l.inside_rad(l.lock_outside_rad() * (i as f64 / n as f64)).unwrap();
+                prop_assert!(inside > last);
+                last = inside;
+            }
+        }
+    }
+}

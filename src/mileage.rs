@@ -1,0 +1,197 @@
+//! Mileage lost to a misaligned inside wheel (the paper's Eqs. 15 and 17).
+//!
+//! A wheel that rolls at slip angle `α` to its direction of travel carries a lateral
+//! force `Fy = Cα·α` (Eq. 15). The paper charges that whole force against the car's
+//! steady drag, lap-weighted by the distance driven in each turn (Eq. 17):
+//!
+//! `M_lost = M · Σ wᵢ·Cα·αᵢ / F_drag`.
+//!
+//! The stricter [`LossModel::Induced`] charges only the part of the force that acts
+//! along the direction of travel, `Fy·sin α`: the work a slipping tire does per metre
+//! driven. It gives far smaller losses, second order in the slip angle.
+
+use crate::linkage::{track_error_total, BeyondLock, Chassis, Linkage};
+use crate::weights::Weights;
+
+/// How lateral force becomes lost mileage.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LossModel {
+    /// Eq. 17: the whole lateral force `Cα·|α|` counts as extra drag (the paper's model).
+    #[default]
+    Paper,
+    /// Only the component along the direction of travel, `Cα·|α|·sin|α|`, costs energy.
+    Induced,
+}
+
+/// What converts a force into mileage: the car's drag and measured mileage, and the
+/// scrubbing tire's cornering stiffness.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Energy {
+    /// Cornering stiffness of the scrubbing (inside) tire, N/rad.
+    pub cornering_stiffness_n_per_rad: f64,
+    /// Steady drag averaged over a lap, N.
+    pub drag_n: f64,
+    /// Measured mileage, miles per US gallon.
+    pub mileage_mpg: f64,
+}
+
+/// One turn's share of the loss.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TurnLoss {
+    /// Turn radius, metres.
+    pub radius_m: f64,
+    /// Its weight in the lap.
+    pub weight: f64,
+    /// The inside wheel's slip angle `δideal − δactual`, radians.
+    pub slip_rad: f64,
+    /// `Cα·|α|`, newtons.
+    pub lateral_force_n: f64,
+    /// The part of it charged as drag under the chosen model, newtons.
+    pub drag_force_n: f64,
+}
+
+/// The mileage a linkage loses on a course.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MileageLoss {
+    /// Miles per gallon lost.
+    pub mpg_lost: f64,
+    /// `mpg_lost` as a percentage of the measured mileage.
+    pub mpg_lost_pct: f64,
+    /// Eq. 14's weighted error, radians.
+    pub e_total_rad: f64,
+    /// Per-turn breakdown, in the order of the weights.
+    pub turns: Vec<TurnLoss>,
+}
+
+/// Eq. 17 (or its induced-drag variant) for `linkage` driven over `weights`.
+///
+/// ```
+/// use ackertrack::{linkage::{Chassis, Linkage}, mileage::*, weights::Weights};
+/// let chassis = Chassis::new(0.6255, 1.6).unwrap();
+/// let linkage = Linkage::from_tie_rod(0.6255, 0.55, 11f64.to_radians()).unwrap();
+/// let weights = Weights::from_rows([(Some(20.0), 100.0), (None, 900.0)]).unwrap();
+/// let energy = Energy { cornering_stiffness_n_per_rad: 5696.0, drag_n: 17.15, mileage_mpg: 4700.0 };
+/// let paper = mileage_loss(&chassis, &linkage, &weights, &energy, LossModel::Paper).unwrap();
+/// let induced = mileage_loss(&chassis, &linkage, &weights, &energy, LossModel::Induced).unwrap();
+/// assert!(induced.mpg_lost < paper.mpg_lost);
+/// ```
+pub fn mileage_loss(
+    chassis: &Chassis,
+    linkage: &Linkage,
+    weights: &Weights,
+    energy: &Energy,
+    model: LossModel,
+) -> Result<MileageLoss, BeyondLock> {
+    let errors = track_error_total(chassis, linkage, weights)?;
+    let turns: Vec<TurnLoss> = errors
+        .turns
+        .iter()
+        .map(|&(radius_m, weight, slip_rad)| {
+            let lateral_force_n = energy.cornering_stiffness_n_per_rad * slip_rad.abs();
+            let drag_force_n = match model {
+                LossModel::Paper => lateral_force_n,
+                LossModel::Induced => lateral_force_n * slip_rad.abs().sin(),
+            };
+            TurnLoss {
+                radius_m,
+                weight,
+                slip_rad,
+                lateral_force_n,
+                drag_force_n,
+            }
+        })
+        .collect();
+    let scrub_n: f64 = turns.iter().map(|t| t.weight * t.drag_force_n).sum();
+    let mpg_lost = energy.mileage_mpg * scrub_n / energy.drag_n;
+    Ok(MileageLoss {
+        mpg_lost,
+        mpg_lost_pct: 100.0 * mpg_lost / energy.mileage_mpg,
+        e_total_rad: errors.e_total_rad,
+        turns,
+    })
+}
+
+/// How precisely a design must be built: the extra mileage lost per unit of error.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sensitivity {
+    /// MPG lost per millimetre of tie-rod length error (AA held, R2 from Eq. 3).
+    pub mpg_per_mm_r3: f64,
+    /// MPG lost per degree of Ackermann-angle error (R3 held), measured over ±0.1°.
+    pub mpg_per_deg_aa: f64,
+}
+
+/// Tie-rod length step of [`sensitivity`], metres.
+pub const SENSITIVITY_R3_STEP_M: f64 = 1e-3;
+/// Ackermann-angle step of [`sensitivity`], degrees.
+pub const SENSITIVITY_AA_STEP_DEG: f64 = 0.1;
+
+/// Mileage lost by building `linkage` off by 1 mm of tie rod or 0.1° of Ackermann angle,
+/// per unit of error: the worse of the two directions, `(M(x ± h) − M(x)) / h`. At an
+/// optimum both directions lose, so this is the price of the build tolerance. The
+/// perturbed design stays a symmetric trapezoid (the error is in the design, not a toe
+/// misalignment); a direction whose design cannot be built or steered is skipped.
+pub fn sensitivity(
+    chassis: &Chassis,
+    linkage: &Linkage,
+    weights: &Weights,
+    energy: &Energy,
+    model: LossModel,
+) -> Result<Sensitivity, BeyondLock> {
+    let base = mileage_loss(chassis, linkage, weights, energy, model)?.mpg_lost;
+    let t = linkage.track_m();
+    let worst = |designs: [Option<Linkage>; 2], step: f64| {
+        designs
+            .into_iter()
+            .flatten()
+            .filter_map(|l| mileage_loss(chassis, &l, weights, energy, model).ok())
+            .map(|m| (m.mpg_lost - base) / step)
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    let r3 = |d: f64| Linkage::from_tie_rod(t, linkage.r3_m() + d, linkage.aa_rad()).ok();
+    let aa = |d: f64| Linkage::from_tie_rod(t, linkage.r3_m(), linkage.aa_rad() + d).ok();
+    let h = SENSITIVITY_AA_STEP_DEG.to_radians();
+    Ok(Sensitivity {
+        mpg_per_mm_r3: worst([r3(SENSITIVITY_R3_STEP_M), r3(-SENSITIVITY_R3_STEP_M)], 1.0),
+        mpg_per_deg_aa: worst([aa(h), aa(-h)], SENSITIVITY_AA_STEP_DEG),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_model_is_proportional_to_e_total() {
+        let ch = Chassis::new(0.6255, 1.6).unwrap();
+        let l = Linkage::from_tie_rod(0.6255, 0.5, 14f64.to_radians()).unwrap();
+        let w =
+            Weights::from_rows([(Some(9.0), 40.0), (Some(60.0), 100.0), (None, 860.0)]).unwrap();
+        let e = Energy {
+            cornering_stiffness_n_per_rad: 5000.0,
+            drag_n: 20.0,
+            mileage_mpg: 1000.0,
+        };
+        let loss = mileage_loss(&ch, &l, &w, &e, LossModel::Paper).unwrap();
+        let expected = 1000.0 * 5000.0 * loss.e_total_rad / 20.0;
+        assert!((loss.mpg_lost - expected).abs() < 1e-9 * expected);
+        assert!((loss.mpg_lost_pct - loss.mpg_lost / 10.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_course_without_turns_loses_nothing() {
+        let ch = Chassis::new(0.6255, 1.6).unwrap();
+        let l = Linkage::from_tie_rod(0.6255, 0.5, 14f64.to_radians()).unwrap();
+        let w = Weights::from_rows([(None, 1000.0)]).unwrap();
+        let e = Energy {
+            cornering_stiffness_n_per_rad: 5000.0,
+            drag_n: 20.0,
+            mileage_mpg: 1000.0,
+        };
+        assert_eq!(
+            mileage_loss(&ch, &l, &w, &e, LossModel::Induced)
+                .unwrap()
+                .mpg_lost,
+            0.0
+        );
+    }
+}

@@ -1,0 +1,179 @@
+//! Turn weights: the share of a lap driven at each turn radius (the paper's Fig. 8).
+//!
+//! A weight is a turn's length over the lap's length; straights carry weight but no
+//! steering error. Rows arrive as `(radius_m, length_m)` with `None` for a straight.
+
+/// One turn (or class of turns) and its share of the lap.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TurnWeight {
+    /// Turn radius, turn centre to rear-axle centre, metres.
+    pub radius_m: f64,
+    /// Distance driven at this radius per lap, metres.
+    pub length_m: f64,
+    /// `length_m / total length`.
+    pub weight: f64,
+}
+
+/// Distance-by-radius weights of a course. Weights of turns and straights sum to 1.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Weights {
+    turns: Vec<TurnWeight>,
+    straight_length_m: f64,
+    total_length_m: f64,
+}
+
+/// A weights table that cannot be used.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum WeightsError {
+    /// A row's length is negative, zero-total or not a number.
+    #[error("row {row}: length_m {length_m} must be a finite number >= 0")]
+    Length {
+        /// 1-based row number (data rows, after any header).
+        row: usize,
+        /// The rejected length.
+        length_m: f64,
+    },
+    /// A row's radius is not a positive number.
+    #[error("row {row}: radius_m {radius_m} must be a finite number > 0 (leave it empty for a straight)")]
+    Radius {
+        /// 1-based row number.
+        row: usize,
+        /// The rejected radius.
+        radius_m: f64,
+    },
+    /// Nothing to weight.
+    #[error("the rows add up to no distance at all")]
+    Empty,
+    /// A CSV row could not be read.
+    #[error("line {line}: {message}")]
+    Csv {
+        /// 1-based line number in the file.
+        line: u64,
+        /// What went wrong.
+        message: String,
+    },
+}
+
+impl Weights {
+    /// Weights from `(radius_m, length_m)` rows, `None` radius for a straight.
+    pub fn from_rows(
+        rows: impl IntoIterator<Item = (Option<f64>, f64)>,
+    ) -> Result<Self, WeightsError> {
+        let mut turns = Vec::new();
+        let mut straight_length_m = 0.0;
+        for (i, (radius, length_m)) in rows.into_iter().enumerate() {
+            let row = i + 1;
+            if !(length_m.is_finite() && length_m >= 0.0) {
+                return Err(WeightsError::Length { row, length_m });
+            }
+            match radius {
+                None => straight_length_m += length_m,
+                Some(radius_m) if radius_m.is_finite() && radius_m > 0.0 => {
+                    turns.push(TurnWeight {
+                        radius_m,
+                        length_m,
+                        weight: 0.0,
+                    })
+                }
+                Some(radius_m) => return Err(WeightsError::Radius { row, radius_m }),
+            }
+        }
+        let total_length_m = straight_length_m + turns.iter().map(|t| t.length_m).sum::<f64>();
+        if !(total_length_m > 0.0) {
+            return Err(WeightsError::Empty);
+        }
+        for t in &mut turns {
+            t.weight = t.length_m / total_length_m;
+        }
+        Ok(Self {
+            turns,
+            straight_length_m,
+            total_length_m,
+        })
+    }
+
+    /// Parses the CSV layout `radius_m,length_m` (header required; an empty
+    /// `radius_m` is a straight).
+    pub fn from_csv(text: &str) -> Result<Self, WeightsError> {
+        #[derive(serde::Deserialize)]
+        struct Row {
+            radius_m: Option<f64>,
+            length_m: f64,
+        }
+        let mut reader = csv::ReaderBuilder::new()
+            .trim(csv::Trim::All)
+            .from_reader(text.as_bytes());
+        let csv_error = |e: csv::Error| WeightsError::Csv {
+            line: e.position().map_or(1, |p| p.line()),
+            message: match e.kind() {
+                csv::ErrorKind::Deserialize { err, .. } => err.to_string(),
+                _ => e.to_string(),
+            },
+        };
+        let headers = reader.headers().map_err(csv_error)?.clone();
+        for needed in ["radius_m", "length_m"] {
+            if !headers.iter().any(|h| h == needed) {
+                return Err(WeightsError::Csv {
+                    line: 1,
+                    message: format!(
+                        "header must name the columns radius_m,length_m (no `{needed}` in `{}`)",
+                        headers.iter().collect::<Vec<_>>().join(",")
+                    ),
+                });
+            }
+        }
+        let rows = reader
+            .deserialize::<Row>()
+            .map(|r| r.map(|r| (r.radius_m, r.length_m)).map_err(csv_error))
+            .collect::<Result<Vec<_>, _>>()?;
+        Self::from_rows(rows)
+    }
+
+    /// The turns, in input order.
+    pub fn turns(&self) -> &[TurnWeight] {
+        &self.turns
+    }
+    /// Share of the lap driven straight.
+    pub fn straight_weight(&self) -> f64 {
+        self.straight_length_m / self.total_length_m
+    }
+    /// Length of one lap, metres.
+    pub fn total_length_m(&self) -> f64 {
+        self.total_length_m
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn weights_sum_to_one() {
+        let w = Weights::from_csv("radius_m,length_m\n10,30\n,60\n50, 10\n").unwrap();
+        let sum: f64 = w.turns().iter().map(|t| t.weight).sum::<f64>() + w.straight_weight();
+        assert!((sum - 1.0).abs() < 1e-15);
+        assert_eq!(w.turns().len(), 2);
+        assert!((w.straight_weight() - 0.6).abs() < 1e-15);
+        assert_eq!(w.total_length_m(), 100.0);
+    }
+
+    #[test]
+    fn bad_rows_name_their_line() {
+        let e = Weights::from_csv("radius_m,length_m\n10,30\nabc,4\n").unwrap_err();
+        assert!(matches!(e, WeightsError::Csv { line: 3, .. }), "{e}");
+        let e = Weights::from_csv("radius,length\n10,30\n").unwrap_err();
+        assert!(e.to_string().contains("radius_m"), "{e}");
+        let e = Weights::from_csv("radius_m,length_m\n-3,30\n").unwrap_err();
+        assert_eq!(
+            e,
+            WeightsError::Radius {
+                row: 1,
+                radius_m: -3.0
+            }
+        );
+        assert_eq!(
+            Weights::from_csv("radius_m,length_m\n").unwrap_err(),
+            WeightsError::Empty
+        );
+    }
+}
