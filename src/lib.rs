@@ -17,6 +17,8 @@
 //! assert!(best.linkage.r3_m() < chassis.track_m());
 //! ```
 #![warn(missing_docs)]
+// `!(x > 0.0)` is used on purpose throughout: unlike `x <= 0.0` it also rejects NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod linkage;
 pub mod mileage;

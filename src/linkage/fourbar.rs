@@ -205,7 +205,7 @@ impl Linkage {
         let wb = chassis.wheelbase_m();
         let vx = wb * c - chassis.track_m() * s;
         let vy = wb * s;
-        (wx * vy - wy * vx).atan2(wx * vx + wy * vy)
+        super::fastmath::atan2(wx * vy - wy * vx, wx * vx + wy * vy)
     }
 
     /// Direction (unnormalised) of the inside wheel, measured from straight ahead.
@@ -221,7 +221,9 @@ impl Linkage {
         let e2 = dx * dx + dy * dy;
         // e·cos ψ and e·sin ψ; the common factor e does not change any angle below.
         let k = (r2 * r2 + e2 - r3 * r3) / (2.0 * r2);
-        let m = (e2 - k * k).max(0.0).sqrt();
+        // A select, not f64::max, so that the block loop of `area_total` vectorises.
+        let m2 = e2 - k * k;
+        let m = if m2 > 0.0 { m2 } else { 0.0 }.sqrt();
         // Rotate d by (90° − AA − ψ): cos = sin(AA + ψ), sin = cos(AA + ψ), times e.
         let cr = self.sin_aa * k + self.cos_aa * m;
         let sr = self.cos_aa * k - self.sin_aa * m;

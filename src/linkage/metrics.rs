@@ -113,26 +113,46 @@ pub fn percentage_error(ideal_rad: f64, actual_rad: f64) -> f64 {
 /// calls to `sin_cos`, and a pose costs one square root, one `atan2` and one division.
 pub fn area_total(chassis: &Chassis, linkage: &Linkage, sweep: &Sweep) -> Option<f64> {
     let end = sweep.end(linkage)?;
-    let step = (end - sweep.start_rad) / (sweep.points - 1) as f64;
+    let n = sweep.points;
+    let step = (end - sweep.start_rad) / (n - 1) as f64;
     let (sh, ch) = step.sin_cos();
+    // Poses are evaluated in blocks: the sine/cosine recurrence runs first, sequentially,
+    // and then the errors of a whole block are computed by straight-line code the
+    // compiler vectorises.
+    const BLOCK: usize = 64;
+    let mut s_buf = [0.0f64; BLOCK];
+    let mut c_buf = [0.0f64; BLOCK];
+    let mut err_buf = [0.0f64; BLOCK];
+    let mut cot_buf = [0.0f64; BLOCK];
     let (mut s, mut c) = sweep.start_rad.sin_cos();
-    let mut prev_err = linkage.error_at(chassis, s, c).abs();
-    let mut prev_cot = c / s;
+    let (mut prev_err, mut prev_cot) = (f64::NAN, f64::NAN);
     let mut sum = 0.0;
-    for i in 1..sweep.points {
-        (s, c) = if i + 1 == sweep.points {
+    let mut done = 0;
+    while done < n {
+        let len = BLOCK.min(n - done);
+        for k in 0..len {
+            s_buf[k] = s;
+            c_buf[k] = c;
+            (s, c) = (s * ch + c * sh, c * ch - s * sh);
+        }
+        if done + len == n {
             // Near lock the inside angle moves as the square root of the distance to
             // it, so the last pose is placed exactly rather than by the recurrence.
-            end.sin_cos()
-        } else {
-            (s * ch + c * sh, c * ch - s * sh)
-        };
-        let err = linkage.error_at(chassis, s, c).abs();
-        let cot = c / s;
-        // |ΔR| = WB·|Δcot δo|; cot falls as the angle grows.
-        sum += (prev_err + err) * (prev_cot - cot);
-        prev_err = err;
-        prev_cot = cot;
+            (s_buf[len - 1], c_buf[len - 1]) = end.sin_cos();
+        }
+        for k in 0..len {
+            err_buf[k] = linkage.error_at(chassis, s_buf[k], c_buf[k]).abs();
+            cot_buf[k] = c_buf[k] / s_buf[k];
+        }
+        for k in 0..len {
+            if done + k > 0 {
+                // |ΔR| = WB·|Δcot δo|; cot falls as the angle grows.
+                sum += (prev_err + err_buf[k]) * (prev_cot - cot_buf[k]);
+            }
+            prev_err = err_buf[k];
+            prev_cot = cot_buf[k];
+        }
+        done += len;
     }
     Some(0.5 * chassis.wheelbase_m() * sum)
 }

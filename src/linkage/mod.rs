@@ -13,6 +13,7 @@
 //! the turn centre to the centre of the rear axle. Angles are radians throughout.
 
 mod ackermann;
+mod fastmath;
 mod fourbar;
 mod metrics;
 mod optimize;

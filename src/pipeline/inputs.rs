@@ -47,10 +47,12 @@ fn read_text(path: &Path) -> Result<String, InputError> {
 /// Parses TOML into `T`, turning serde's message into one line with the line number.
 fn parse_toml<T: serde::de::DeserializeOwned>(path: &Path, text: &str) -> Result<T, InputError> {
     toml::from_str(text).map_err(|e| {
+        let message = e.message().trim().replace('\n', " ");
+        // A missing field belongs to no line; its span only points at the table.
         let line = e
             .span()
+            .filter(|_| !message.starts_with("missing field"))
             .map(|s| text[..s.start.min(text.len())].lines().count().max(1));
-        let message = e.message().trim().replace('\n', " ");
         match line {
             Some(line) => invalid(path, format!("line {line}: {message}")),
             None => invalid(path, message),
