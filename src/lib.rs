@@ -20,6 +20,8 @@
 // `!(x > 0.0)` is used on purpose throughout: unlike `x <= 0.0` it also rejects NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod course;
+pub mod fit;
 pub mod linkage;
 pub mod mileage;
 pub mod pipeline;

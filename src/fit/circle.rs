@@ -1,0 +1,227 @@
+//! Circle fits: Taubin's algebraic fit for a start, then a geometric (orthogonal
+//! distance) Gauss–Newton fit that can also hold the circle tangent to fixed lines.
+//!
+//! A 3-point circumradius is exact on exact points and ruined by noise; the geometric
+//! fit minimises `Σ (|pᵢ − c| − r)²`, the squared distances of the points from the
+//! circle, which is the maximum-likelihood fit under isotropic Gaussian noise. A
+//! tangency to a neighbouring straight adds the residual `(n·c − d) − r`, the gap
+//! between the circle and the line, which is what lets an arc with two or three traced
+//! vertices borrow precision from the long straights beside it.
+
+/// A line `n·x = d` with unit normal `n` pointing to the side the circle's centre is on.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Line {
+    /// Unit normal.
+    pub n: [f64; 2],
+    /// Offset.
+    pub d: f64,
+}
+
+/// A fitted circle and its uncertainty.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Circle {
+    /// Centre, metres.
+    pub centre: [f64; 2],
+    /// Radius, metres.
+    pub radius_m: f64,
+    /// Root-mean-square distance of the points from the circle, metres.
+    pub rms_m: f64,
+    /// `(JᵀJ)⁻¹` in the parameter order (cx, cy, r), for unit noise; scale by σ².
+    pub unit_covariance: [[f64; 3]; 3],
+}
+
+/// Taubin's algebraic circle fit (Chernov's formulation). `None` with fewer than three
+/// points or points on a line.
+pub fn taubin(points: &[[f64; 2]]) -> Option<([f64; 2], f64)> {
+    let n = points.len();
+    if n < 3 {
+        return None;
+    }
+    let nf = n as f64;
+    let mx = points.iter().map(|p| p[0]).sum::<f64>() / nf;
+    let my = points.iter().map(|p| p[1]).sum::<f64>() / nf;
+    let (mut mxx, mut myy, mut mxy, mut mxz, mut myz, mut mzz) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    for p in points {
+        let (x, y) = (p[0] - mx, p[1] - my);
+        let z = x * x + y * y;
+        mxx += x * x;
+        myy += y * y;
+        mxy += x * y;
+        mxz += x * z;
+        myz += y * z;
+        mzz += z * z;
+    }
+    let (mxx, myy, mxy, mxz, myz, mzz) = (mxx / nf, myy / nf, mxy / nf, mxz / nf, myz / nf, mzz / nf);
+    let mz = mxx + myy;
+    let cov_xy = mxx * myy - mxy * mxy;
+    let var_z = mzz - mz * mz;
+    let a3 = 4.0 * mz;
+    let a2 = -3.0 * mz * mz - mzz;
+    let a1 = var_z * mz + 4.0 * cov_xy * mz - mxz * mxz - myz * myz;
+    let a0 = mxz * (mxz * myy - myz * mxy) + myz * (myz * mxx - mxz * mxy) - var_z * cov_xy;
+    let (mut x, mut y) = (0.0f64, a0);
+    for _ in 0..100 {
+        let dy = a1 + x * (2.0 * a2 + 3.0 * a3 * x);
+        let x_new = x - y / dy;
+        if x_new == x || !x_new.is_finite() {
+            break;
+        }
+        let y_new = a0 + x_new * (a1 + x_new * (a2 + x_new * a3));
+        if y_new.abs() >= y.abs() {
+            break;
+        }
+        (x, y) = (x_new, y_new);
+    }
+    let det = x * x - x * mz + cov_xy;
+    let cx = (mxz * (myy - x) - myz * mxy) / det / 2.0;
+    let cy = (myz * (mxx - x) - mxz * mxy) / det / 2.0;
+    let r = (cx * cx + cy * cy + mz).sqrt();
+    (r.is_finite() && det.abs() > 0.0).then_some(([cx + mx, cy + my], r))
+}
+
+/// Geometric fit from `start`, optionally tangent to `lines` (each weighted as a point
+/// residual of the same noise). `None` if it does not converge to a finite circle.
+pub fn geometric(points: &[[f64; 2]], lines: &[Line], start: ([f64; 2], f64)) -> Option<Circle> {
+    let m = points.len() + lines.len();
+    if m < 3 {
+        return None;
+    }
+    let mut p = [start.0[0], start.0[1], start.1];
+    let mut lambda = 1e-3;
+    let cost = |p: &[f64; 3]| -> f64 {
+        points
+            .iter()
+            .map(|q| ((q[0] - p[0]).hypot(q[1] - p[1]) - p[2]).powi(2))
+            .chain(lines.iter().map(|l| (l.n[0] * p[0] + l.n[1] * p[1] - l.d - p[2]).powi(2)))
+            .sum()
+    };
+    let mut c0 = cost(&p);
+    let mut jtj = [[0.0; 3]; 3];
+    for _ in 0..100 {
+        // Normal equations JᵀJ δ = −Jᵀr.
+        jtj = [[0.0; 3]; 3];
+        let mut jtr = [0.0; 3];
+        let mut add = |j: [f64; 3], r: f64| {
+            for a in 0..3 {
+                jtr[a] += j[a] * r;
+                for b in 0..3 {
+                    jtj[a][b] += j[a] * j[b];
+                }
+            }
+        };
+        for q in points {
+            let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
+            let d = dx.hypot(dy).max(1e-12);
+            add([-dx / d, -dy / d, -1.0], d - p[2]);
+        }
+        for l in lines {
+            add([l.n[0], l.n[1], -1.0], l.n[0] * p[0] + l.n[1] * p[1] - l.d - p[2]);
+        }
+        let mut improved = false;
+        for _ in 0..30 {
+            let mut a = jtj;
+            for (k, row) in a.iter_mut().enumerate() {
+                row[k] *= 1.0 + lambda;
+            }
+            let Some(delta) = solve3(a, [-jtr[0], -jtr[1], -jtr[2]]) else {
+                lambda *= 10.0;
+                continue;
+            };
+            let trial = [p[0] + delta[0], p[1] + delta[1], p[2] + delta[2]];
+            let c1 = cost(&trial);
+            if c1.is_finite() && c1 <= c0 {
+                let small = delta.iter().map(|d| d.abs()).fold(0.0, f64::max) < 1e-10 * (1.0 + p[2].abs());
+                p = trial;
+                c0 = c1;
+                lambda = (lambda * 0.3).max(1e-12);
+                improved = !small;
+                break;
+            }
+            lambda *= 10.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    if !(p[2].is_finite() && p[2] > 0.0) {
+        return None;
+    }
+    let unit_covariance = invert3(jtj)?;
+    let rms_m = if points.is_empty() {
+        0.0
+    } else {
+        (points
+            .iter()
+            .map(|q| ((q[0] - p[0]).hypot(q[1] - p[1]) - p[2]).powi(2))
+            .sum::<f64>()
+            / points.len() as f64)
+            .sqrt()
+    };
+    Some(Circle {
+        centre: [p[0], p[1]],
+        radius_m: p[2],
+        rms_m,
+        unit_covariance,
+    })
+}
+
+fn det3(a: &[[f64; 3]; 3]) -> f64 {
+    a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
+        + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
+}
+
+fn invert3(a: [[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
+    let det = det3(&a);
+    if !(det.abs() > 1e-300) || !det.is_finite() {
+        return None;
+    }
+    let mut inv = [[0.0; 3]; 3];
+    for (i, row) in inv.iter_mut().enumerate() {
+        for (j, v) in row.iter_mut().enumerate() {
+            // Cofactor of a[j][i].
+            let (r0, r1) = ([0, 1, 2].into_iter().filter(|&k| k != j).collect::<Vec<_>>(), [0, 1, 2].into_iter().filter(|&k| k != i).collect::<Vec<_>>());
+            let minor = a[r0[0]][r1[0]] * a[r0[1]][r1[1]] - a[r0[0]][r1[1]] * a[r0[1]][r1[0]];
+            let sign = if (i + j) % 2 == 0 { 1.0 } else { -1.0 };
+            *v = sign * minor / det;
+        }
+    }
+    Some(inv)
+}
+
+fn solve3(a: [[f64; 3]; 3], b: [f64; 3]) -> Option<[f64; 3]> {
+    let inv = invert3(a)?;
+    Some([0, 1, 2].map(|i| inv[i][0] * b[0] + inv[i][1] * b[1] + inv[i][2] * b[2]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn arc(c: [f64; 2], r: f64, a0: f64, a1: f64, n: usize) -> Vec<[f64; 2]> {
+        (0..n)
+            .map(|i| {
+                let a = a0 + (a1 - a0) * i as f64 / (n - 1) as f64;
+                [c[0] + r * a.cos(), c[1] + r * a.sin()]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn exact_points_give_the_exact_circle() {
+        let pts = arc([10.0, -5.0], 37.0, 0.2, 1.4, 5);
+        let (c, r) = taubin(&pts).unwrap();
+        assert!((r - 37.0).abs() < 1e-9 && (c[0] - 10.0).abs() < 1e-9);
+        let g = geometric(&pts, &[], ([c[0] + 1.0, c[1] - 2.0], r + 3.0)).unwrap();
+        assert!((g.radius_m - 37.0).abs() < 1e-9 && g.rms_m < 1e-9);
+    }
+
+    #[test]
+    fn tangency_pins_a_two_point_arc() {
+        // A 90° turn of radius 20 about the origin between the lines x = 20 (entry) and
+        // y = 20 (exit); centre on the inside of both.
+        let pts = arc([0.0, 0.0], 20.0, 0.5, 1.0, 2);
+        let lines = [Line { n: [-1.0, 0.0], d: -20.0 }, Line { n: [0.0, -1.0], d: -20.0 }];
+        let g = geometric(&pts, &lines, ([2.0, 1.0], 15.0)).unwrap();
+        assert!((g.radius_m - 20.0).abs() < 1e-8, "{g:?}");
+    }
+}

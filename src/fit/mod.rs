@@ -1,0 +1,587 @@
+//! Fitting a course: straights and circular arcs, with each arc's radius, length and
+//! the uncertainty a traced map allows.
+//!
+//! 1. **Working polyline.** A dense trace (a logger's points every metre) is thinned so
+//!    that no edge is shorter than twice the trace noise; a hand trace is used as is.
+//! 2. **Turning.** At every vertex, the heading change. A vertex turns when its change
+//!    exceeds `k` standard deviations of what noise alone gives there,
+//!    `σθ = σ·√2·√(1/a² + 1/b²)` for neighbouring edges `a`, `b`.
+//! 3. **Turns.** Consecutive turning vertices of one sign form a turn (a gap of one or two
+//!    quiet vertices turning the same way inside it is bridged; a sign change starts a
+//!    new turn, so chicanes split). Turns whose total heading change is below
+//!    `min_turn_deg` are left in the straights. A closed lap is cut in the middle of its
+//!    longest edge, so a turn across the start/finish line stays one turn.
+//! 4. **Lines.** Each straight gets a total-least-squares line through its vertices.
+//! 5. **Arcs.** Each turn gets a geometric circle fit (Taubin start) through every
+//!    original vertex in its span, held tangent to the straights on either side
+//!    ([`circle::geometric`]). A vertex at the turn's edge that sits far off the circle
+//!    belongs to the straight and is dropped. The radius's standard error comes from the
+//!    fit's covariance and the pooled residual noise of the whole lap.
+//! 6. **Extents.** An arc runs between its tangent points on the neighbouring lines (or
+//!    the middle of the edge to a neighbouring arc); straights fill the rest, so the
+//!    segments' lengths add up to the course length exactly.
+//!
+//! Clothoid-like transitions are not yet separated from the arcs and straights beside
+//! them: a transition's length is shared between its neighbours, and no segment has kind
+//! [`SegmentKind::Transition`] yet.
+
+pub mod circle;
+
+use crate::course::{dist, Course};
+use circle::{geometric, taubin, Line};
+use std::f64::consts::PI;
+
+/// How to fit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FitOptions {
+    /// Standard deviation of the trace's position noise, metres (hand traces: 0.5–2 m).
+    pub noise_m: f64,
+    /// Turns with a smaller total heading change stay part of the straight, degrees.
+    pub min_turn_deg: f64,
+    /// A vertex turns when its heading change exceeds this many noise deviations.
+    pub threshold_sigmas: f64,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        Self {
+            noise_m: 1.0,
+            min_turn_deg: 10.0,
+            threshold_sigmas: 3.0,
+        }
+    }
+}
+
+/// What a segment is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SegmentKind {
+    /// No turning to speak of.
+    Straight,
+    /// A circular arc.
+    Arc,
+    /// A curvature change between a straight and an arc (not produced yet; see the module docs).
+    Transition,
+}
+
+/// Which way a segment turns.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Direction {
+    /// Counter-clockwise.
+    Left,
+    /// Clockwise.
+    Right,
+}
+
+/// One piece of the fitted course.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Segment {
+    /// Position in the lap, from 0.
+    pub index: usize,
+    /// Straight or arc.
+    pub kind: SegmentKind,
+    /// Which way it turns (arcs; straights take the sign of their small net turn).
+    pub direction: Direction,
+    /// Fitted radius (arcs), metres.
+    pub radius_m: Option<f64>,
+    /// Standard error of the radius (arcs), metres.
+    pub radius_se_m: Option<f64>,
+    /// Circle centre (arcs), metres in the course frame.
+    pub centre: Option<[f64; 2]>,
+    /// Length along the course, metres.
+    pub length_m: f64,
+    /// Signed heading change over the segment, radians (positive: left).
+    pub turn_rad: f64,
+    /// Start, distance along the lap from its first vertex, metres, in `[0, length)`.
+    pub start_m: f64,
+    /// End, `start_m + length_m` (may pass the lap length for a segment across the line).
+    pub end_m: f64,
+    /// RMS distance of the segment's vertices from its line or circle, metres.
+    pub rms_m: f64,
+}
+
+/// A fitted course.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FittedCourse {
+    /// Course length, metres.
+    pub length_m: f64,
+    /// Whether it is a closed lap.
+    pub closed: bool,
+    /// The segments in driving order, starting at the lap's first vertex.
+    pub segments: Vec<Segment>,
+    /// The pooled residual noise of all fits, metres.
+    pub noise_m: f64,
+}
+
+/// The working polyline: open, with cumulative distances and a map back to the
+/// original vertices and the lap's distance origin.
+struct Work {
+    pts: Vec<[f64; 2]>,
+    s: Vec<f64>,
+    /// Lap distance of `pts[0]`.
+    offset_m: f64,
+    length_m: f64,
+    closed: bool,
+}
+
+impl Work {
+    fn new(course: &Course) -> Self {
+        let p = &course.points;
+        let n = p.len();
+        let (pts, offset_m) = if course.closed {
+            // Cut in the middle of the longest edge: it lies on a straight.
+            let (i, _) = (0..n)
+                .map(|i| (i, dist(p[i], p[(i + 1) % n])))
+                .max_by(|a, b| a.1.total_cmp(&b.1))
+                .expect("a course has points");
+            let j = (i + 1) % n;
+            let mid = [0.5 * (p[i][0] + p[j][0]), 0.5 * (p[i][1] + p[j][1])];
+            let along: f64 = (0..i).map(|k| dist(p[k], p[k + 1])).sum::<f64>() + dist(p[i], mid);
+            let mut v = vec![mid];
+            v.extend((0..n).map(|k| p[(j + k) % n]));
+            v.push(mid);
+            (v, along)
+        } else {
+            (p.clone(), 0.0)
+        };
+        let mut s = vec![0.0; pts.len()];
+        for k in 1..pts.len() {
+            s[k] = s[k - 1] + dist(pts[k - 1], pts[k]);
+        }
+        let length_m = *s.last().expect("non-empty");
+        Self {
+            pts,
+            s,
+            offset_m,
+            length_m,
+            closed: course.closed,
+        }
+    }
+
+    fn heading(&self, k: usize) -> f64 {
+        let (a, b) = (self.pts[k], self.pts[k + 1]);
+        (b[1] - a[1]).atan2(b[0] - a[0])
+    }
+
+    /// Distance along the working polyline of the point nearest `q` on edges `lo..hi`.
+    fn project(&self, q: [f64; 2], lo: usize, hi: usize) -> f64 {
+        let mut best = (f64::INFINITY, self.s[lo]);
+        for k in lo..hi.min(self.pts.len() - 1) {
+            let (a, b) = (self.pts[k], self.pts[k + 1]);
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let l2 = dx * dx + dy * dy;
+            let t = if l2 > 0.0 { (((q[0] - a[0]) * dx + (q[1] - a[1]) * dy) / l2).clamp(0.0, 1.0) } else { 0.0 };
+            let p = [a[0] + t * dx, a[1] + t * dy];
+            let d = dist(p, q);
+            if d < best.0 {
+                best = (d, self.s[k] + t * l2.sqrt());
+            }
+        }
+        best.1
+    }
+}
+
+fn wrap(a: f64) -> f64 {
+    (a + PI).rem_euclid(2.0 * PI) - PI
+}
+
+/// Indices of a thinned polyline: vertices kept so that no kept edge is shorter than
+/// `min_edge_m` (ends always kept).
+fn thin(pts: &[[f64; 2]], min_edge_m: f64) -> Vec<usize> {
+    let mut keep = vec![0];
+    for k in 1..pts.len() - 1 {
+        if dist(pts[*keep.last().expect("non-empty")], pts[k]) >= min_edge_m {
+            keep.push(k);
+        }
+    }
+    keep.push(pts.len() - 1);
+    keep
+}
+
+/// A turn found on the working polyline: kept-vertex positions `first..=last`.
+#[derive(Clone, Copy, Debug)]
+struct Run {
+    first: usize,
+    last: usize,
+    sign: f64,
+    turn: f64,
+}
+
+/// Fits straights and arcs to a course.
+pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
+    let w = Work::new(course);
+    let sigma = options.noise_m.max(1e-3);
+    let keep = thin(&w.pts, 2.0 * sigma);
+    let kp = |i: usize| w.pts[keep[i]];
+    let m = keep.len();
+    // Heading changes at kept interior vertices.
+    let head = |i: usize| {
+        let (a, b) = (kp(i), kp(i + 1));
+        (b[1] - a[1]).atan2(b[0] - a[0])
+    };
+    let mut theta = vec![0.0; m];
+    for i in 1..m - 1 {
+        theta[i] = wrap(head(i) - head(i - 1));
+    }
+    let edge_len = |i: usize| dist(kp(i), kp(i + 1));
+    let runs = find_runs(&theta, &edge_len, sigma, options);
+
+    // Straights between runs: kept-vertex ranges, then lines through every original
+    // vertex between the turns.
+    let orig_range = |a_kept: usize, b_kept: usize| keep[a_kept]..=keep[b_kept];
+    let mut lines: Vec<Option<(Line, f64, usize)>> = Vec::with_capacity(runs.len() + 1);
+    for k in 0..=runs.len() {
+        let lo = if k == 0 { 0 } else { keep[runs[k - 1].last] + 1 };
+        let hi = if k == runs.len() { w.pts.len() - 1 } else { keep[runs[k].first].saturating_sub(1) };
+        let mut pts: Vec<[f64; 2]> = if lo <= hi { w.pts[lo..=hi].to_vec() } else { Vec::new() };
+        if w.closed && !runs.is_empty() && (k == 0 || k == runs.len()) {
+            // The straight across the cut is one straight: fit it from both sides.
+            let (lo2, hi2) = if k == 0 {
+                (keep[runs[runs.len() - 1].last] + 1, w.pts.len() - 1)
+            } else {
+                (0, keep[runs[0].first].saturating_sub(1))
+            };
+            if lo2 <= hi2 {
+                pts.extend_from_slice(&w.pts[lo2..=hi2]);
+            }
+        }
+        if pts.len() < 2 && !runs.is_empty() {
+            // A straight drawn as one edge (or one vertex between two long edges): its
+            // line runs through the turns' end vertices.
+            let ends = [
+                keep[runs[(k + runs.len() - 1) % runs.len()].last],
+                keep[runs[k % runs.len()].first],
+            ];
+            if k > 0 || w.closed {
+                pts.push(w.pts[ends[0]]);
+            }
+            if k < runs.len() || w.closed {
+                pts.push(w.pts[ends[1]]);
+            }
+        }
+        lines.push(fit_line(&pts));
+    }
+
+    // Arcs.
+    struct ArcFit {
+        circle: circle::Circle,
+        run: Run,
+        s_in: f64,
+        s_out: f64,
+    }
+    let mut arcs: Vec<ArcFit> = Vec::new();
+    let mut sq = 0.0;
+    let mut dof = 0usize;
+    for l in lines.iter().flatten() {
+        sq += l.1;
+        dof += l.2.saturating_sub(2);
+    }
+    for (k, run) in runs.iter().enumerate() {
+        let range = orig_range(run.first, run.last);
+        let mut pts: Vec<[f64; 2]> = w.pts[range.clone()].to_vec();
+        let oriented = |l: &Option<(Line, f64, usize)>| {
+            l.map(|(line, _, _)| orient(line, &pts))
+        };
+        let entry = oriented(&lines[k]);
+        let exit = oriented(&lines[k + 1]);
+        let tangents: Vec<Line> = entry.iter().chain(exit.iter()).copied().collect();
+        let guess = initial_guess(&pts, run, &w, &keep);
+        let mut circle = fit_circle(&pts, &tangents, guess);
+        // Drop edge vertices that belong to the straights, then refit.
+        if let Some(c) = circle {
+            let off = |p: [f64; 2]| (dist(p, c.centre) - c.radius_m).abs();
+            let limit = 3.0 * sigma;
+            let before = pts.len();
+            while pts.len() > 2 && off(pts[0]) > limit {
+                pts.remove(0);
+            }
+            while pts.len() > 2 && off(*pts.last().expect("non-empty")) > limit {
+                pts.pop();
+            }
+            if pts.len() != before {
+                circle = fit_circle(&pts, &tangents, (c.centre, c.radius_m)).or(circle);
+            }
+        }
+        let circle = circle.unwrap_or(circle::Circle {
+            centre: guess.0,
+            radius_m: guess.1,
+            rms_m: f64::NAN,
+            unit_covariance: [[f64::NAN; 3]; 3],
+        });
+        if circle.rms_m.is_finite() {
+            sq += circle.rms_m.powi(2) * pts.len() as f64;
+            dof += (pts.len() + tangents.len()).saturating_sub(3);
+        }
+        // Extents: tangent points on the lines, else the middle of the edge to the
+        // neighbouring turn.
+        let first = keep[run.first];
+        let last = keep[run.last];
+        let lo_edge = first.saturating_sub(3);
+        let hi_edge = (last + 3).min(w.pts.len() - 1);
+        let foot = |l: &Line| {
+            let e = l.n[0] * circle.centre[0] + l.n[1] * circle.centre[1] - l.d;
+            [circle.centre[0] - e * l.n[0], circle.centre[1] - e * l.n[1]]
+        };
+        let s_in = match &entry {
+            Some(l) => w.project(foot(l), lo_edge, last + 1),
+            None if first > 0 => 0.5 * (w.s[first - 1] + w.s[first]),
+            None => 0.0,
+        };
+        let s_out = match &exit {
+            Some(l) => w.project(foot(l), first, hi_edge),
+            None if last + 1 < w.pts.len() => 0.5 * (w.s[last] + w.s[last + 1]),
+            None => w.length_m,
+        };
+        arcs.push(ArcFit {
+            circle,
+            run: *run,
+            s_in,
+            s_out,
+        });
+    }
+    let pooled = if dof > 0 { (sq / dof as f64).sqrt() } else { sigma };
+    // Neighbouring arcs must not overlap.
+    for k in 1..arcs.len() {
+        if arcs[k - 1].s_out > arcs[k].s_in {
+            let mid = 0.5 * (arcs[k - 1].s_out + arcs[k].s_in);
+            arcs[k - 1].s_out = mid;
+            arcs[k].s_in = mid;
+        }
+    }
+    for a in &mut arcs {
+        a.s_in = a.s_in.clamp(0.0, w.length_m);
+        a.s_out = a.s_out.clamp(a.s_in, w.length_m);
+    }
+
+    // Segments on the working polyline, then moved to the lap's own distance origin.
+    let mut raw: Vec<Segment> = Vec::new();
+    let mut cursor = 0.0;
+    let turn_between = |a: f64, b: f64| -> f64 {
+        // Net heading change of the working polyline between two distances.
+        let edge_at = |s: f64| w.s.partition_point(|&v| v <= s).saturating_sub(1).min(w.pts.len() - 2);
+        let (ea, eb) = (edge_at(a), edge_at(b));
+        (ea + 1..=eb).map(|k| wrap(w.heading(k) - w.heading(k - 1))).sum()
+    };
+    let straight = |from: f64, to: f64, line: Option<(Line, f64, usize)>| {
+        let turn = turn_between(from, to);
+        Segment {
+            index: 0,
+            kind: SegmentKind::Straight,
+            direction: if turn >= 0.0 { Direction::Left } else { Direction::Right },
+            radius_m: None,
+            radius_se_m: None,
+            centre: None,
+            length_m: to - from,
+            turn_rad: turn,
+            start_m: from,
+            end_m: to,
+            rms_m: line.map_or(0.0, |l| if l.2 > 0 { (l.1 / l.2 as f64).sqrt() } else { 0.0 }),
+        }
+    };
+    for (k, a) in arcs.iter().enumerate() {
+        if a.s_in > cursor + 1e-9 {
+            raw.push(straight(cursor, a.s_in, lines[k]));
+        }
+        let c = &a.circle;
+        let ang = |s: f64| {
+            let p = point_at(&w, s);
+            (p[1] - c.centre[1]).atan2(p[0] - c.centre[0])
+        };
+        let mut sweep = wrap(ang(a.s_out) - ang(a.s_in));
+        // Unwrap to the turn's own heading change (hairpins pass 180°).
+        while (sweep - a.run.turn).abs() > PI {
+            sweep += 2.0 * PI * (a.run.turn - sweep).signum();
+        }
+        let se = (c.unit_covariance[2][2] * pooled * pooled).sqrt();
+        raw.push(Segment {
+            index: 0,
+            kind: SegmentKind::Arc,
+            direction: if a.run.sign > 0.0 { Direction::Left } else { Direction::Right },
+            radius_m: Some(c.radius_m),
+            radius_se_m: se.is_finite().then_some(se),
+            centre: Some(c.centre),
+            length_m: a.s_out - a.s_in,
+            turn_rad: sweep,
+            start_m: a.s_in,
+            end_m: a.s_out,
+            rms_m: c.rms_m,
+        });
+        cursor = a.s_out;
+    }
+    if w.length_m > cursor + 1e-9 || raw.is_empty() {
+        raw.push(straight(cursor, w.length_m, lines[arcs.len()]));
+    }
+    let mut segments = relabel(raw, &w);
+    for (i, s) in segments.iter_mut().enumerate() {
+        s.index = i;
+    }
+    FittedCourse {
+        length_m: w.length_m,
+        closed: w.closed,
+        segments,
+        noise_m: pooled,
+    }
+}
+
+/// Moves segments from the working polyline's distances to the lap's, merging the two
+/// halves of the straight that the cut of a closed lap split.
+fn relabel(mut raw: Vec<Segment>, w: &Work) -> Vec<Segment> {
+    if w.closed && raw.len() >= 2 {
+        let last = raw.len() - 1;
+        if raw[0].kind == SegmentKind::Straight && raw[last].kind == SegmentKind::Straight {
+            let tail = raw.pop().expect("two or more");
+            let head = &mut raw[0];
+            head.start_m = tail.start_m;
+            head.length_m += tail.length_m;
+            head.turn_rad += tail.turn_rad;
+            head.rms_m = head.rms_m.max(tail.rms_m);
+        }
+    }
+    let l = w.length_m;
+    for s in &mut raw {
+        let start = if w.closed { (s.start_m + w.offset_m).rem_euclid(l) } else { s.start_m };
+        s.start_m = if (l - start).abs() < 1e-9 { 0.0 } else { start };
+        s.end_m = s.start_m + s.length_m;
+    }
+    raw.sort_by(|a, b| a.start_m.total_cmp(&b.start_m));
+    raw
+}
+
+fn point_at(w: &Work, s: f64) -> [f64; 2] {
+    let k = w.s.partition_point(|&v| v <= s).saturating_sub(1).min(w.pts.len() - 2);
+    let len = w.s[k + 1] - w.s[k];
+    let t = if len > 0.0 { ((s - w.s[k]) / len).clamp(0.0, 1.0) } else { 0.0 };
+    let (a, b) = (w.pts[k], w.pts[k + 1]);
+    [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]
+}
+
+/// Turns on the thinned polyline. A single vertex's heading change is too noisy to
+/// judge when its edges are short (1 m of noise on 6 m edges is ±18°), but the heading
+/// change over a run of vertices only carries the noise of the run's two end edges. So:
+/// group vertices by the sign of their heading change smoothed over three vertices,
+/// bridge a sign flip or two that noise causes inside a turn, and keep a run when its
+/// total heading change is both at least `min_turn_deg` and `k` noise deviations of its
+/// end edges.
+fn find_runs(theta: &[f64], edge_len: &dyn Fn(usize) -> f64, sigma: f64, options: &FitOptions) -> Vec<Run> {
+    let m = theta.len();
+    // Smooth over a neighbour only across an edge no longer than twice the other edge:
+    // a lone vertex in the middle of a long straight must not join the turns at its ends.
+    let smooth = |i: usize| {
+        let e = |k: usize| if k + 1 < m { edge_len(k) } else { f64::INFINITY };
+        let (prev, next) = (edge_len(i - 1), edge_len(i));
+        let before = if i >= 2 { e(i - 2) } else { prev };
+        let after = if i + 2 < m { e(i + 1) } else { next };
+        theta[i]
+            + if prev <= 2.0 * before.min(next) { theta[i - 1] } else { 0.0 }
+            + if next <= 2.0 * after.min(prev) { theta[i + 1] } else { 0.0 }
+    };
+    let floor = 0.5f64.to_radians();
+    let mut runs: Vec<Run> = Vec::new();
+    let mut i = 1;
+    while i + 1 < m {
+        let t = if i + 2 < m { smooth(i) } else { theta[i] };
+        if t.abs() < floor {
+            i += 1;
+            continue;
+        }
+        let sign = t.signum();
+        let mut j = i;
+        while j + 2 < m {
+            let next = if j + 3 < m { smooth(j + 1) } else { theta[j + 1] };
+            if next.signum() != sign || next.abs() < floor {
+                break;
+            }
+            j += 1;
+        }
+        runs.push(Run { first: i, last: j, sign, turn: theta[i..=j].iter().sum() });
+        i = j + 1;
+    }
+    // Bridge gaps of up to two vertices whose own turning is small next to the turns on
+    // either side: noise inside one turn.
+    let mut merged: Vec<Run> = Vec::new();
+    for r in runs {
+        if let Some(prev) = merged.last_mut() {
+            let gap = r.first - prev.last - 1;
+            let gap_turn: f64 = theta[prev.last + 1..r.first].iter().sum();
+            let across: f64 = (prev.last..r.first).map(edge_len).sum();
+            let inside: f64 = (prev.first..prev.last).chain(r.first..r.last).map(edge_len).sum::<f64>()
+                / ((prev.last - prev.first) + (r.last - r.first)).max(1) as f64;
+            let short = across <= 2.0 * (gap + 1) as f64 * inside.max(edge_len(prev.last - 1).min(edge_len(r.first)));
+            if prev.sign == r.sign && gap <= 2 && short && gap_turn.abs() < 0.5 * prev.turn.abs().min(r.turn.abs()) {
+                prev.last = r.last;
+                prev.turn = theta[prev.first..=prev.last].iter().sum();
+                continue;
+            }
+        }
+        merged.push(r);
+    }
+    let k = options.threshold_sigmas;
+    let min_turn = options.min_turn_deg.to_radians();
+    merged.retain(|r| {
+        let (a, b) = (edge_len(r.first - 1), edge_len(r.last));
+        let sd = sigma * 2f64.sqrt() * (1.0 / (a * a) + 1.0 / (b * b)).sqrt();
+        r.sign * r.turn > 0.0 && r.turn.abs() >= min_turn && r.turn.abs() > k * sd
+    });
+    merged
+}
+
+/// Total-least-squares line through points: `(line, residual sum of squares, count)`.
+fn fit_line(pts: &[[f64; 2]]) -> Option<(Line, f64, usize)> {
+    if pts.len() < 2 {
+        return None;
+    }
+    let n = pts.len() as f64;
+    let mx = pts.iter().map(|p| p[0]).sum::<f64>() / n;
+    let my = pts.iter().map(|p| p[1]).sum::<f64>() / n;
+    let (mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0);
+    for p in pts {
+        let (x, y) = (p[0] - mx, p[1] - my);
+        sxx += x * x;
+        syy += y * y;
+        sxy += x * y;
+    }
+    // Direction: the principal axis; normal perpendicular to it.
+    let angle = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    let nrm = [-angle.sin(), angle.cos()];
+    let d = nrm[0] * mx + nrm[1] * my;
+    let rss: f64 = pts.iter().map(|p| (nrm[0] * p[0] + nrm[1] * p[1] - d).powi(2)).sum();
+    Some((Line { n: nrm, d }, rss, pts.len()))
+}
+
+/// Orients a line's normal towards the turn's centre: the turn's points lie on the
+/// centre's side of both tangent lines.
+fn orient(line: Line, turn_points: &[[f64; 2]]) -> Line {
+    let mean = |k: usize| turn_points.iter().map(|p| p[k]).sum::<f64>() / turn_points.len() as f64;
+    let side = line.n[0] * mean(0) + line.n[1] * mean(1) - line.d;
+    if side >= 0.0 {
+        line
+    } else {
+        Line { n: [-line.n[0], -line.n[1]], d: -line.d }
+    }
+}
+
+fn initial_guess(pts: &[[f64; 2]], run: &Run, w: &Work, keep: &[usize]) -> ([f64; 2], f64) {
+    if let Some((c, r)) = taubin(pts) {
+        if r.is_finite() && r < 1e5 {
+            return (c, r);
+        }
+    }
+    // From the heading change over the turn's path: r ≈ path length / turn.
+    let a = keep[run.first.saturating_sub(1)];
+    let b = keep[(run.last + 1).min(keep.len() - 1)];
+    let path = 0.5 * (w.s[b] - w.s[a]);
+    let r = (path / run.turn.abs()).max(1.0);
+    let mid = pts[pts.len() / 2];
+    let k = keep[run.first].min(w.pts.len() - 2);
+    let h = w.heading(k) + 0.5 * run.turn;
+    let side = run.sign;
+    ([mid[0] - side * r * h.sin(), mid[1] + side * r * h.cos()], r)
+}
+
+fn fit_circle(pts: &[[f64; 2]], lines: &[Line], guess: ([f64; 2], f64)) -> Option<circle::Circle> {
+    let c = geometric(pts, lines, guess)?;
+    // A fit that ran away (a turn of a few vertices that noise made nearly straight) is no fit.
+    (c.radius_m < 100.0 * guess.1.max(1.0)).then_some(c)
+}
+
+#[cfg(test)]
+mod tests;
