@@ -25,6 +25,7 @@ pub mod fit;
 pub mod linkage;
 pub mod mileage;
 pub mod pipeline;
+pub mod rng;
 pub mod tire;
 pub mod vehicle;
 pub mod weights;

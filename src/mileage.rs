@@ -156,6 +156,43 @@ pub fn sensitivity(
     })
 }
 
+/// Monte Carlo samples behind [`loss_interval`].
+pub const INTERVAL_SAMPLES: usize = 400;
+
+/// The 95 % interval of the mileage loss when each turn's radius is known only to its
+/// standard error (a traced map gives no more): radii drawn independently from
+/// `N(r, se²)` (floored at 0.5 m), the loss recomputed, and the 2.5th and 97.5th
+/// percentiles returned. Turns without a standard error keep their radius; draws the
+/// linkage cannot steer are left out. `None` when no draw can be evaluated.
+pub fn loss_interval(
+    chassis: &Chassis,
+    linkage: &Linkage,
+    weights: &Weights,
+    energy: &Energy,
+    model: LossModel,
+    seed: u64,
+) -> Option<(f64, f64)> {
+    let mut rng = crate::rng::Rng::new(seed);
+    let mut losses: Vec<f64> = (0..INTERVAL_SAMPLES)
+        .filter_map(|_| {
+            let radii: Vec<f64> = weights
+                .turns()
+                .iter()
+                .map(|t| (t.radius_m + t.radius_se_m.unwrap_or(0.0) * rng.normal()).max(0.5))
+                .collect();
+            mileage_loss(chassis, linkage, &weights.with_radii(&radii), energy, model)
+                .ok()
+                .map(|m| m.mpg_lost)
+        })
+        .collect();
+    if losses.is_empty() {
+        return None;
+    }
+    losses.sort_by(f64::total_cmp);
+    let at = |q: f64| losses[((losses.len() - 1) as f64 * q).round() as usize];
+    Some((at(0.025), at(0.975)))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,17 +1,24 @@
 //! Subcommands: each loads its inputs through `ackertrack::pipeline`, calls the core,
 //! and prints an output record. Degrees and units at the edges, radians inside.
 
+pub mod accuracy;
 mod format;
 mod output;
 
+use ackertrack::course::TraceFormat;
+use ackertrack::fit::{fit, FitOptions, FittedCourse};
 use ackertrack::linkage::{
     self, area_total, linspace, optimize, radius_for_outside_m, surface, valley_fit, DesignSpace,
     Linkage, Objective, Precision, Sweep,
 };
-use ackertrack::mileage::{mileage_loss, sensitivity, LossModel};
-use ackertrack::pipeline::{load_vehicle, load_weights, write_surface_parquet};
+use ackertrack::mileage::{loss_interval, mileage_loss, sensitivity, LossModel};
+use ackertrack::pipeline::{
+    add_venue, load_course, load_vehicle, load_weights, write_fit_geojson, write_segments_parquet,
+    write_surface_parquet, write_weights_parquet, LoadedCourse, NewVenue, TraceOptions,
+};
 use ackertrack::vehicle::Vehicle;
 use ackertrack::weights::Weights;
+use ackertrack::weights::DEFAULT_BIN_EDGES_M;
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use format::{render, Format};
@@ -25,6 +32,14 @@ pub struct Cli {
     /// Folder holding `vehicles/` and `tires/` [env: ACKERTRACK_DATA]
     #[arg(long, global = true, env = "ACKERTRACK_DATA", default_value = "data")]
     data_dir: PathBuf,
+    /// Folder holding one folder per venue [env: ACKERTRACK_TRACKS]
+    #[arg(
+        long,
+        global = true,
+        env = "ACKERTRACK_TRACKS",
+        default_value = "tracks"
+    )]
+    tracks_dir: PathBuf,
     /// Output format.
     #[arg(long, global = true, value_enum, default_value_t = Format::Table)]
     format: Format,
@@ -44,6 +59,125 @@ enum Command {
     Optimize(OptimizeArgs),
     /// Mileage lost by one linkage on a course (Eq. 17).
     Mileage(MileageArgs),
+    /// Fit straights and arcs to a venue's or a trace file's course.
+    Fit(FitArgs),
+    /// The distance-by-radius turn weights of a course (Fig. 8).
+    Weights(WeightsArgs),
+    /// Manage venues under `tracks/`.
+    #[command(subcommand)]
+    Venue(VenueCommand),
+    /// Accuracy of the fitter on synthetic traced courses with known geometry.
+    FitAccuracy(AccuracyArgs),
+}
+
+#[derive(Subcommand, Debug)]
+enum VenueCommand {
+    /// Copy a trace into `tracks/NAME/`, write its `venue.toml`, print the fitted turns.
+    Add(VenueAddArgs),
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum InputFormat {
+    Geojson,
+    Kml,
+    Kmz,
+    Gpx,
+    Csv,
+}
+
+impl From<InputFormat> for TraceFormat {
+    fn from(f: InputFormat) -> Self {
+        match f {
+            InputFormat::Geojson => TraceFormat::GeoJson,
+            InputFormat::Kml => TraceFormat::Kml,
+            InputFormat::Kmz => TraceFormat::Kmz,
+            InputFormat::Gpx => TraceFormat::Gpx,
+            InputFormat::Csv => TraceFormat::ShellCsv,
+        }
+    }
+}
+
+#[derive(Args, Debug, Clone)]
+struct TraceArgs {
+    /// Pick this feature or placemark (its name, `id`, or 0-based index).
+    #[arg(long)]
+    feature: Option<String>,
+    /// Drive the course against the trace's direction.
+    #[arg(long)]
+    reverse: bool,
+    /// Trace format (default: by the file's extension).
+    #[arg(long, value_enum)]
+    input_format: Option<InputFormat>,
+}
+
+#[derive(Args, Debug, Clone)]
+struct FitOpts {
+    /// Position noise of the trace, metres (hand-traced maps: 0.5–2).
+    #[arg(long, default_value_t = FitOptions::default().noise_m)]
+    noise_m: f64,
+}
+
+#[derive(Args, Debug)]
+struct FitArgs {
+    /// A venue name under `tracks/`, or a trace file.
+    course: String,
+    #[command(flatten)]
+    trace: TraceArgs,
+    #[command(flatten)]
+    fit: FitOpts,
+    /// Also write the segments: `.parquet`, `.csv` or `.geojson`.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(Args, Debug)]
+struct WeightsArgs {
+    /// A venue name under `tracks/`, or a trace file.
+    course: String,
+    #[command(flatten)]
+    trace: TraceArgs,
+    #[command(flatten)]
+    fit: FitOpts,
+    /// Histogram bin edges in metres, comma-separated (`inf` for open-ended).
+    #[arg(long, value_delimiter = ',')]
+    bins: Option<Vec<f64>>,
+    /// Also write the weights (`.parquet` or `.csv`), readable by `--weights`.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(Args, Debug)]
+struct VenueAddArgs {
+    /// The venue's name (its folder under `tracks/`).
+    name: String,
+    /// The trace file to copy in.
+    trace: PathBuf,
+    #[command(flatten)]
+    trace_opts: TraceArgs,
+    /// Where the trace comes from.
+    #[arg(long, default_value = "unknown")]
+    source: String,
+    /// The trace's licence.
+    #[arg(long, default_value = "unknown")]
+    licence: String,
+    /// Replace an existing venue.
+    #[arg(long)]
+    force: bool,
+    #[command(flatten)]
+    fit: FitOpts,
+}
+
+#[derive(Args, Debug)]
+struct AccuracyArgs {
+    /// Synthetic courses per noise level.
+    #[arg(long, default_value_t = 40)]
+    courses: usize,
+    /// Seed of the course generator.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Noise levels, metres.
+    #[arg(long, value_delimiter = ',', default_value = "0.5,1,2")]
+    noise_m: Vec<f64>,
 }
 
 #[derive(Args, Debug)]
@@ -136,8 +270,11 @@ struct OptimizeArgs {
     #[command(flatten)]
     vehicle: VehicleArg,
     /// Turn weights (CSV or Parquet with radius_m,length_m).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "venue")]
     weights: Option<PathBuf>,
+    /// Take the weights from a venue's fitted course.
+    #[arg(long)]
+    venue: Option<String>,
     /// What to minimise.
     #[arg(long, value_enum)]
     objective: ObjectiveKind,
@@ -155,8 +292,11 @@ struct MileageArgs {
     #[command(flatten)]
     linkage: LinkageArgs,
     /// Turn weights (CSV or Parquet with radius_m,length_m).
+    #[arg(long, conflicts_with = "venue", required_unless_present = "venue")]
+    weights: Option<PathBuf>,
+    /// Take the weights from a venue's fitted course.
     #[arg(long)]
-    weights: PathBuf,
+    venue: Option<String>,
     /// How lateral force becomes lost mileage.
     #[arg(long, value_enum, default_value_t = Model::Paper)]
     model: Model,
@@ -187,6 +327,13 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Surface(a) => render(&surface_cmd(&cli, a)?, cli.format)?,
         Command::Optimize(a) => render(&optimize_cmd(&cli, a)?, cli.format)?,
         Command::Mileage(a) => render(&mileage_cmd(&cli, a)?, cli.format)?,
+        Command::Fit(a) => render(&fit_cmd(&cli, a)?, cli.format)?,
+        Command::Weights(a) => render(&weights_cmd(&cli, a)?, cli.format)?,
+        Command::Venue(VenueCommand::Add(a)) => render(&venue_add(&cli, a)?, cli.format)?,
+        Command::FitAccuracy(a) => render(
+            &super::cli::accuracy::run(a.courses, a.seed, &a.noise_m)?,
+            cli.format,
+        )?,
     };
     print!("{text}");
     Ok(())
@@ -246,7 +393,17 @@ fn sweep_of(o: &SweepOpts, common_end: Option<f64>) -> Result<Sweep> {
     })
 }
 
-fn weights_of(path: &Option<PathBuf>, objective: ObjectiveKind) -> Result<Option<Weights>> {
+fn weights_of(
+    cli: &Cli,
+    path: &Option<PathBuf>,
+    venue: Option<&str>,
+    objective: ObjectiveKind,
+) -> Result<Option<Weights>> {
+    if let Some(v) = venue {
+        return Ok(Some(
+            course_weights(cli, v, &TraceArgs::none(), &FitOpts::default_opts())?.1,
+        ));
+    }
     match path {
         Some(p) => Ok(Some(load_weights(p)?)),
         None if objective != ObjectiveKind::Area => {
@@ -350,7 +507,7 @@ fn surface_cmd(cli: &Cli, a: &SurfaceArgs) -> Result<SurfaceOut> {
     let (r3_lo, r3_hi, r3_n) = grid(&a.r3, "r3")?;
     let (aa_lo, aa_hi, aa_n) = grid(&a.aa, "aa")?;
     let s = sweep_of(&a.sweep, v.required_outside_rad())?;
-    let weights = weights_of(&a.weights, a.objective)?;
+    let weights = weights_of(cli, &a.weights, None, a.objective)?;
     let (objective, to_edge) = objective_fn(&v, a.objective, s, weights.as_ref(), a.model.into());
     let r3 = linspace(r3_lo, r3_hi, r3_n);
     let aa: Vec<f64> = linspace(aa_lo, aa_hi, aa_n)
@@ -381,7 +538,7 @@ fn surface_cmd(cli: &Cli, a: &SurfaceArgs) -> Result<SurfaceOut> {
                 value: to_edge(p.value),
             })
             .collect(),
-        fit: fit.map(|(slope, intercept)| FitOut {
+        fit: fit.map(|(slope, intercept)| LineFitOut {
             slope_deg_per_m: slope.to_degrees(),
             intercept_deg: intercept.to_degrees(),
         }),
@@ -391,7 +548,7 @@ fn surface_cmd(cli: &Cli, a: &SurfaceArgs) -> Result<SurfaceOut> {
 fn optimize_cmd(cli: &Cli, a: &OptimizeArgs) -> Result<OptimizeOut> {
     let v = vehicle(cli, &a.vehicle)?;
     let s = sweep_of(&a.sweep, v.required_outside_rad())?;
-    let weights = weights_of(&a.weights, a.objective)?;
+    let weights = weights_of(cli, &a.weights, a.venue.as_deref(), a.objective)?;
     let model: LossModel = a.model.into();
     let (objective, to_edge) = objective_fn(&v, a.objective, s, weights.as_ref(), model);
     let space = DesignSpace::for_chassis(&v.chassis);
@@ -437,6 +594,10 @@ fn optimize_cmd(cli: &Cli, a: &OptimizeArgs) -> Result<OptimizeOut> {
         e_total_deg: loss.as_ref().map(|m| m.e_total_rad.to_degrees()),
         mpg_lost: loss.as_ref().map(|m| m.mpg_lost),
         mpg_lost_pct: loss.as_ref().map(|m| m.mpg_lost_pct),
+        mpg_lost_interval: weights
+            .as_ref()
+            .and_then(|w| loss_interval(&v.chassis, &l, w, &energy, model, 1))
+            .map(|(lo, hi)| [lo, hi]),
         lock_outside_deg: l.lock_outside_rad().to_degrees(),
         lock_radius_m: radius_for_outside_m(&v.chassis, l.lock_outside_rad()),
         near_optimal: NearOut {
@@ -458,18 +619,22 @@ fn optimize_cmd(cli: &Cli, a: &OptimizeArgs) -> Result<OptimizeOut> {
 fn mileage_cmd(cli: &Cli, a: &MileageArgs) -> Result<MileageOut> {
     let v = vehicle(cli, &a.vehicle)?;
     let l = build_linkage(&v, &a.linkage)?;
-    let w = load_weights(&a.weights)?;
-    let m = mileage_loss(&v.chassis, &l, &w, &v.energy(), a.model.into()).with_context(|| {
-        format!(
-            "{}: the linkage cannot steer this course",
-            a.weights.display()
-        )
-    })?;
+    let w = weights_of(cli, &a.weights, a.venue.as_deref(), ObjectiveKind::Track)?
+        .expect("clap requires --weights or --venue");
+    let what = a
+        .venue
+        .clone()
+        .or(a.weights.as_ref().map(|p| p.display().to_string()))
+        .unwrap_or_default();
+    let m = mileage_loss(&v.chassis, &l, &w, &v.energy(), a.model.into())
+        .with_context(|| format!("{what}: the linkage cannot steer this course"))?;
+    let interval = loss_interval(&v.chassis, &l, &w, &v.energy(), a.model.into(), 1);
     Ok(MileageOut {
         model: format!("{:?}", a.model).to_lowercase(),
         mpg_lost: m.mpg_lost,
         mpg_lost_pct: m.mpg_lost_pct,
         e_total_deg: m.e_total_rad.to_degrees(),
+        mpg_lost_interval: interval.map(|(lo, hi)| [lo, hi]),
         straight_weight: w.straight_weight(),
         turns: m
             .turns
@@ -482,4 +647,204 @@ fn mileage_cmd(cli: &Cli, a: &MileageArgs) -> Result<MileageOut> {
             })
             .collect(),
     })
+}
+
+impl TraceArgs {
+    fn none() -> Self {
+        Self {
+            feature: None,
+            reverse: false,
+            input_format: None,
+        }
+    }
+    fn options(&self) -> TraceOptions {
+        TraceOptions {
+            feature: self.feature.clone(),
+            reverse: self.reverse,
+            format: self.input_format.map(Into::into),
+        }
+    }
+}
+
+impl FitOpts {
+    fn default_opts() -> Self {
+        Self {
+            noise_m: FitOptions::default().noise_m,
+        }
+    }
+    fn options(&self) -> Result<FitOptions> {
+        if !(self.noise_m > 0.0 && self.noise_m.is_finite()) {
+            bail!(
+                "--noise-m must be a positive number of metres, not {}",
+                self.noise_m
+            );
+        }
+        Ok(FitOptions {
+            noise_m: self.noise_m,
+            ..FitOptions::default()
+        })
+    }
+}
+
+fn warn_course(c: &LoadedCourse) {
+    for w in &c.course.warnings {
+        eprintln!("warning: {}: {w}", c.trace_path.display());
+    }
+}
+
+/// Loads and fits a course.
+fn fitted(
+    cli: &Cli,
+    course: &str,
+    trace: &TraceArgs,
+    opts: &FitOpts,
+) -> Result<(LoadedCourse, FittedCourse)> {
+    let loaded = load_course(&cli.tracks_dir, course, &trace.options())?;
+    warn_course(&loaded);
+    let f = fit(&loaded.course, &opts.options()?);
+    Ok((loaded, f))
+}
+
+fn course_weights(
+    cli: &Cli,
+    course: &str,
+    trace: &TraceArgs,
+    opts: &FitOpts,
+) -> Result<(LoadedCourse, Weights, FittedCourse)> {
+    let (loaded, f) = fitted(cli, course, trace, opts)?;
+    let w = Weights::from_fit(&f)
+        .with_context(|| format!("{}: no weights from the fitted course", loaded.label))?;
+    Ok((loaded, w, f))
+}
+
+fn fit_out(loaded: &LoadedCourse, f: &FittedCourse) -> FitOut {
+    FitOut {
+        course: loaded.label.clone(),
+        length_m: f.length_m,
+        closed: f.closed,
+        noise_m: f.noise_m,
+        warnings: loaded.course.warnings.clone(),
+        segments: f.segments.iter().map(SegmentOut::from).collect(),
+    }
+}
+
+fn fit_cmd(cli: &Cli, a: &FitArgs) -> Result<FitOut> {
+    let (loaded, f) = fitted(cli, &a.course, &a.trace, &a.fit)?;
+    if let Some(out) = &a.out {
+        let ext = out
+            .extension()
+            .and_then(|e| e.to_str())
+            .unwrap_or("")
+            .to_ascii_lowercase();
+        match ext.as_str() {
+            "parquet" => write_segments_parquet(out, &f.segments)?,
+            "geojson" | "json" => write_fit_geojson(out, &loaded.course, &f)?,
+            "csv" => {
+                let text = format::render(&fit_out(&loaded, &f), Format::Csv)?;
+                ackertrack::pipeline::write_atomic(out, |w| {
+                    std::io::Write::write_all(w, text.as_bytes())
+                })
+                .with_context(|| format!("{}: cannot write", out.display()))?;
+            }
+            _ => bail!(
+                "{}: --out must end in .parquet, .csv or .geojson",
+                out.display()
+            ),
+        }
+    }
+    Ok(fit_out(&loaded, &f))
+}
+
+fn weights_cmd(cli: &Cli, a: &WeightsArgs) -> Result<WeightsOut> {
+    let edges = match &a.bins {
+        Some(b) => {
+            if b.len() < 2 || b.windows(2).any(|w| !(w[0] < w[1])) || b[0] < 0.0 {
+                bail!("--bins needs at least two increasing edges >= 0, for example 0,20,50,inf");
+            }
+            b.clone()
+        }
+        None => DEFAULT_BIN_EDGES_M.to_vec(),
+    };
+    let (loaded, w, _) = course_weights(cli, &a.course, &a.trace, &a.fit)?;
+    if let Some(out) = &a.out {
+        let ext = out
+            .extension()
+            .and_then(|e| e.to_str())
+            .unwrap_or("")
+            .to_ascii_lowercase();
+        match ext.as_str() {
+            "parquet" => write_weights_parquet(out, &w)?,
+            "csv" => {
+                let mut text = String::from("radius_m,length_m,weight,radius_se_m\n");
+                for t in w.turns() {
+                    text += &format!(
+                        "{},{},{},{}\n",
+                        t.radius_m,
+                        t.length_m,
+                        t.weight,
+                        t.radius_se_m.map_or(String::new(), |v| v.to_string())
+                    );
+                }
+                text += &format!(
+                    ",{},{},\n",
+                    w.straight_weight() * w.total_length_m(),
+                    w.straight_weight()
+                );
+                ackertrack::pipeline::write_atomic(out, |f| {
+                    std::io::Write::write_all(f, text.as_bytes())
+                })
+                .with_context(|| format!("{}: cannot write", out.display()))?;
+            }
+            _ => bail!("{}: --out must end in .parquet or .csv", out.display()),
+        }
+    }
+    Ok(WeightsOut {
+        course: loaded.label,
+        length_m: w.total_length_m(),
+        turns: w
+            .turns()
+            .iter()
+            .map(|t| WeightTurnOut {
+                radius_m: t.radius_m,
+                radius_se_m: t.radius_se_m,
+                length_m: t.length_m,
+                weight: t.weight,
+            })
+            .collect(),
+        bins: w
+            .histogram(&edges)
+            .into_iter()
+            .map(|b| BinOut {
+                label: b.label,
+                radius_lo_m: b.radius_lo_m,
+                radius_hi_m: b.radius_hi_m.is_finite().then_some(b.radius_hi_m),
+                length_m: b.length_m,
+                weight: b.weight,
+            })
+            .collect(),
+        straight_weight: w.straight_weight(),
+    })
+}
+
+fn venue_add(cli: &Cli, a: &VenueAddArgs) -> Result<FitOut> {
+    let new = NewVenue {
+        name: &a.name,
+        trace: &a.trace,
+        options: a.trace_opts.options(),
+        source: a.source.clone(),
+        licence: a.licence.clone(),
+        force: a.force,
+    };
+    let opts = a.fit.options()?;
+    let (dir, course) = add_venue(&cli.tracks_dir, &new)?;
+    eprintln!("added venue {} in {}", a.name, dir.display());
+    let loaded = LoadedCourse {
+        label: a.name.clone(),
+        trace_path: a.trace.clone(),
+        venue: None,
+        course,
+    };
+    warn_course(&loaded);
+    let f = fit(&loaded.course, &opts);
+    Ok(fit_out(&loaded, &f))
 }

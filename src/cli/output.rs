@@ -1,6 +1,7 @@
 //! Output records: what each command prints, with units in the field names.
 
 use super::format::{num, Render};
+use ackertrack::fit::Segment;
 use ackertrack::linkage::SweepPoint;
 use serde::Serialize;
 
@@ -118,7 +119,7 @@ pub struct CellOut {
 }
 
 #[derive(Serialize)]
-pub struct FitOut {
+pub struct LineFitOut {
     pub slope_deg_per_m: f64,
     pub intercept_deg: f64,
 }
@@ -130,7 +131,7 @@ pub struct SurfaceOut {
     pub cells: usize,
     pub best: CellOut,
     pub valley: Vec<CellOut>,
-    pub fit: Option<FitOut>,
+    pub fit: Option<LineFitOut>,
 }
 
 impl Render for SurfaceOut {
@@ -206,6 +207,7 @@ pub struct OptimizeOut {
     pub e_total_deg: Option<f64>,
     pub mpg_lost: Option<f64>,
     pub mpg_lost_pct: Option<f64>,
+    pub mpg_lost_interval: Option<[f64; 2]>,
     pub lock_outside_deg: f64,
     pub lock_radius_m: f64,
     pub near_optimal: NearOut,
@@ -225,6 +227,11 @@ impl Render for OptimizeOut {
             ("e_total_deg", num(self.e_total_deg, 6)),
             ("mpg_lost", num(self.mpg_lost, 4)),
             ("mpg_lost_pct", num(self.mpg_lost_pct, 5)),
+            (
+                "mpg_lost_95pct",
+                self.mpg_lost_interval
+                    .map_or("-".into(), |[lo, hi]| format!("{lo:.4} .. {hi:.4}")),
+            ),
             ("lock_outside_deg", format!("{:.3}", self.lock_outside_deg)),
             ("lock_radius_m", format!("{:.3}", self.lock_radius_m)),
             (
@@ -276,6 +283,7 @@ pub struct MileageOut {
     pub mpg_lost: f64,
     pub mpg_lost_pct: f64,
     pub e_total_deg: f64,
+    pub mpg_lost_interval: Option<[f64; 2]>,
     pub straight_weight: f64,
     pub turns: Vec<TurnOut>,
 }
@@ -287,6 +295,11 @@ impl Render for MileageOut {
             ("mpg_lost", format!("{:.4}", self.mpg_lost)),
             ("mpg_lost_pct", format!("{:.5}", self.mpg_lost_pct)),
             ("e_total_deg", format!("{:.6}", self.e_total_deg)),
+            (
+                "mpg_lost_95pct",
+                self.mpg_lost_interval
+                    .map_or("-".into(), |[lo, hi]| format!("{lo:.4} .. {hi:.4}")),
+            ),
             ("straight_weight", format!("{:.4}", self.straight_weight)),
         ]
     }
@@ -301,6 +314,149 @@ impl Render for MileageOut {
                         format!("{:.4}", t.weight),
                         format!("{:.5}", t.slip_deg),
                         format!("{:.3}", t.lateral_force_n),
+                    ]
+                })
+                .collect(),
+        )
+    }
+}
+
+#[derive(Serialize)]
+pub struct SegmentOut {
+    pub index: usize,
+    pub kind: String,
+    pub direction: String,
+    pub radius_m: Option<f64>,
+    pub length_m: f64,
+    pub turn_deg: f64,
+    pub start_m: f64,
+    pub end_m: f64,
+    pub rms_m: f64,
+    pub radius_se_m: Option<f64>,
+}
+
+impl From<&Segment> for SegmentOut {
+    fn from(s: &Segment) -> Self {
+        Self {
+            index: s.index,
+            kind: format!("{:?}", s.kind).to_lowercase(),
+            direction: format!("{:?}", s.direction).to_lowercase(),
+            radius_m: s.radius_m,
+            length_m: s.length_m,
+            turn_deg: s.turn_rad.to_degrees(),
+            start_m: s.start_m,
+            end_m: s.end_m,
+            rms_m: s.rms_m,
+            radius_se_m: s.radius_se_m,
+        }
+    }
+}
+
+#[derive(Serialize)]
+pub struct FitOut {
+    pub course: String,
+    pub length_m: f64,
+    pub closed: bool,
+    pub noise_m: f64,
+    pub warnings: Vec<String>,
+    pub segments: Vec<SegmentOut>,
+}
+
+impl Render for FitOut {
+    fn summary(&self) -> Vec<(&'static str, String)> {
+        let arcs = self.segments.iter().filter(|s| s.kind == "arc").count();
+        vec![
+            ("course", self.course.clone()),
+            ("length_m", format!("{:.1}", self.length_m)),
+            ("closed", self.closed.to_string()),
+            ("arcs", arcs.to_string()),
+            ("fit_noise_m", format!("{:.3}", self.noise_m)),
+        ]
+    }
+    fn rows(&self) -> (Vec<&'static str>, Vec<Vec<String>>) {
+        (
+            vec![
+                "index",
+                "kind",
+                "direction",
+                "radius_m",
+                "radius_se_m",
+                "length_m",
+                "turn_deg",
+                "start_m",
+                "end_m",
+                "rms_m",
+            ],
+            self.segments
+                .iter()
+                .map(|s| {
+                    vec![
+                        s.index.to_string(),
+                        s.kind.clone(),
+                        if s.kind == "arc" {
+                            s.direction.clone()
+                        } else {
+                            String::new()
+                        },
+                        num(s.radius_m, 2),
+                        num(s.radius_se_m, 2),
+                        format!("{:.2}", s.length_m),
+                        format!("{:.2}", s.turn_deg),
+                        format!("{:.2}", s.start_m),
+                        format!("{:.2}", s.end_m),
+                        format!("{:.3}", s.rms_m),
+                    ]
+                })
+                .collect(),
+        )
+    }
+}
+
+#[derive(Serialize)]
+pub struct WeightTurnOut {
+    pub radius_m: f64,
+    pub radius_se_m: Option<f64>,
+    pub length_m: f64,
+    pub weight: f64,
+}
+
+#[derive(Serialize)]
+pub struct BinOut {
+    pub label: String,
+    pub radius_lo_m: f64,
+    pub radius_hi_m: Option<f64>,
+    pub length_m: f64,
+    pub weight: f64,
+}
+
+#[derive(Serialize)]
+pub struct WeightsOut {
+    pub course: String,
+    pub length_m: f64,
+    pub turns: Vec<WeightTurnOut>,
+    pub bins: Vec<BinOut>,
+    pub straight_weight: f64,
+}
+
+impl Render for WeightsOut {
+    fn summary(&self) -> Vec<(&'static str, String)> {
+        vec![
+            ("course", self.course.clone()),
+            ("length_m", format!("{:.1}", self.length_m)),
+            ("turns", self.turns.len().to_string()),
+            ("straight_weight", format!("{:.4}", self.straight_weight)),
+        ]
+    }
+    fn rows(&self) -> (Vec<&'static str>, Vec<Vec<String>>) {
+        (
+            vec!["bin", "length_m", "weight"],
+            self.bins
+                .iter()
+                .map(|b| {
+                    vec![
+                        b.label.clone(),
+                        format!("{:.1}", b.length_m),
+                        format!("{:.4}", b.weight),
                     ]
                 })
                 .collect(),

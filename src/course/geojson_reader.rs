@@ -34,23 +34,32 @@ pub fn read(text: &str) -> Result<Vec<TraceLine>, CourseError> {
 
 fn feature(out: &mut Vec<TraceLine>, kinds: &mut Vec<String>, f: &Feature) {
     let prop = |k: &str| {
-        f.properties
-            .as_ref()
-            .and_then(|p| p.get(k))
-            .and_then(|v| v.as_str().map(str::to_string).or_else(|| v.is_number().then(|| v.to_string())))
+        f.properties.as_ref().and_then(|p| p.get(k)).and_then(|v| {
+            v.as_str()
+                .map(str::to_string)
+                .or_else(|| v.is_number().then(|| v.to_string()))
+        })
     };
     let id = f.id.as_ref().map(|id| match id {
         geojson::feature::Id::String(s) => s.clone(),
         geojson::feature::Id::Number(n) => n.to_string(),
     });
-    let name = prop("name").or_else(|| prop("Name")).or_else(|| prop("id")).or(id);
+    let name = prop("name")
+        .or_else(|| prop("Name"))
+        .or_else(|| prop("id"))
+        .or(id);
     match &f.geometry {
         Some(g) => push(out, kinds, name, &g.value),
         None => kinds.push("a feature without geometry".into()),
     }
 }
 
-fn push(out: &mut Vec<TraceLine>, kinds: &mut Vec<String>, name: Option<String>, g: &GeometryValue) {
+fn push(
+    out: &mut Vec<TraceLine>,
+    kinds: &mut Vec<String>,
+    name: Option<String>,
+    g: &GeometryValue,
+) {
     let pts = |line: &[geojson::Position]| -> Vec<(f64, f64)> {
         line.iter()
             .map(|p| match p.as_slice() {

@@ -15,14 +15,20 @@ pub fn read(bytes: &[u8]) -> Result<Vec<TraceLine>, CourseError> {
     let mut depth = 0usize;
     loop {
         let event = reader.read_event_into(&mut buf).map_err(|e| {
-            CourseError::Parse(format!("not valid XML at byte {}: {e}", reader.buffer_position()))
+            CourseError::Parse(format!(
+                "not valid XML at byte {}: {e}",
+                reader.buffer_position()
+            ))
         })?;
         match event {
             Event::Start(e) => {
                 depth += 1;
                 match e.local_name().as_ref() {
                     "trk" | "rte" => {
-                        current = Some(TraceLine { name: None, points: Vec::new() });
+                        current = Some(TraceLine {
+                            name: None,
+                            points: Vec::new(),
+                        });
                         depth_of_owner = depth;
                     }
                     "trkpt" | "rtept" => point(&e, &mut current, reader.buffer_position())?,
@@ -55,7 +61,9 @@ pub fn read(bytes: &[u8]) -> Result<Vec<TraceLine>, CourseError> {
     }
     out.retain(|l| !l.points.is_empty());
     if out.is_empty() {
-        return Err(CourseError::NoLine("; the GPX has no trk or rte with points".into()));
+        return Err(CourseError::NoLine(
+            "; the GPX has no trk or rte with points".into(),
+        ));
     }
     Ok(out)
 }

@@ -23,7 +23,11 @@ pub fn read_kmz(bytes: &[u8]) -> Result<Vec<TraceLine>, CourseError> {
     let pick = names
         .iter()
         .find(|n| n.eq_ignore_ascii_case("doc.kml"))
-        .or_else(|| names.iter().find(|n| n.to_ascii_lowercase().ends_with(".kml")))
+        .or_else(|| {
+            names
+                .iter()
+                .find(|n| n.to_ascii_lowercase().ends_with(".kml"))
+        })
         .ok_or_else(|| CourseError::Parse("the KMZ archive holds no .kml file".into()))?
         .clone();
     let mut kml = Vec::new();
@@ -105,7 +109,10 @@ pub fn read(bytes: &[u8]) -> Result<Vec<TraceLine>, CourseError> {
                     }
                     "coord" if parent == "Track" => {
                         if let Some(t) = track.as_mut() {
-                            let v: Vec<f64> = text.split_whitespace().filter_map(|s| s.parse().ok()).collect();
+                            let v: Vec<f64> = text
+                                .split_whitespace()
+                                .filter_map(|s| s.parse().ok())
+                                .collect();
                             t.push(match v.as_slice() {
                                 [lon, lat, ..] => (*lon, *lat),
                                 _ => (f64::NAN, f64::NAN),
@@ -162,7 +169,10 @@ fn join_parts(p: Placemark) -> Vec<TraceLine> {
         return lines;
     }
     match chain(&lines) {
-        Some(points) => vec![TraceLine { name: p.name, points }],
+        Some(points) => vec![TraceLine {
+            name: p.name,
+            points,
+        }],
         None => lines
             .into_iter()
             .enumerate()

@@ -143,7 +143,11 @@ fn text(bytes: &[u8]) -> Result<&str, CourseError> {
 }
 
 /// Reads, picks, checks and projects a course.
-pub fn ingest(bytes: &[u8], format: TraceFormat, options: &IngestOptions) -> Result<Course, CourseError> {
+pub fn ingest(
+    bytes: &[u8],
+    format: TraceFormat,
+    options: &IngestOptions,
+) -> Result<Course, CourseError> {
     let lines = read_lines(bytes, format)?;
     let (name, mut lonlat) = pick(lines, options.feature.as_deref())?;
     check_coordinates(&name, &lonlat)?;
@@ -159,7 +163,10 @@ fn label(i: usize, l: &TraceLine) -> String {
 
 /// Chooses the course: the named feature, the only line, or lines that chain end to
 /// start (a lap drawn as several placemarks).
-fn pick(lines: Vec<TraceLine>, feature: Option<&str>) -> Result<(String, Vec<(f64, f64)>), CourseError> {
+fn pick(
+    lines: Vec<TraceLine>,
+    feature: Option<&str>,
+) -> Result<(String, Vec<(f64, f64)>), CourseError> {
     let lines: Vec<TraceLine> = lines.into_iter().filter(|l| !l.points.is_empty()).collect();
     let names = || {
         lines
@@ -173,7 +180,11 @@ fn pick(lines: Vec<TraceLine>, feature: Option<&str>) -> Result<(String, Vec<(f6
         let found = lines
             .iter()
             .enumerate()
-            .filter(|(i, l)| l.name.as_deref() == Some(wanted) || wanted == i.to_string() || wanted == format!("#{i}"))
+            .filter(|(i, l)| {
+                l.name.as_deref() == Some(wanted)
+                    || wanted == i.to_string()
+                    || wanted == format!("#{i}")
+            })
             .map(|(i, l)| (label(i, l), l.points.clone()))
             .next();
         return found.ok_or_else(|| CourseError::NoSuchFeature {
@@ -241,7 +252,9 @@ fn check_coordinates(feature: &str, points: &[(f64, f64)]) -> Result<(), CourseE
             } else {
                 ""
             };
-            return Err(bad(format!("longitude {lon}, latitude {lat} is out of range{hint}")));
+            return Err(bad(format!(
+                "longitude {lon}, latitude {lat} is out of range{hint}"
+            )));
         }
     }
     Ok(())
@@ -252,7 +265,10 @@ fn build(name: String, lonlat: &[(f64, f64)]) -> Result<Course, CourseError> {
     // course across the antimeridian stays in one piece.
     let lon_ref = lonlat[0].0;
     let unwrap = |lon: f64| lon_ref + (lon - lon_ref + 180.0).rem_euclid(360.0) - 180.0;
-    let (mut lo, mut hi) = ((f64::INFINITY, f64::INFINITY), (f64::NEG_INFINITY, f64::NEG_INFINITY));
+    let (mut lo, mut hi) = (
+        (f64::INFINITY, f64::INFINITY),
+        (f64::NEG_INFINITY, f64::NEG_INFINITY),
+    );
     for &(lon, lat) in lonlat {
         let lon = unwrap(lon);
         lo = (lo.0.min(lon), lo.1.min(lat));
@@ -304,6 +320,57 @@ fn build(name: String, lonlat: &[(f64, f64)]) -> Result<Course, CourseError> {
     })
 }
 
+impl Course {
+    /// The point at lap distance `s_m` from the first vertex (wrapping round a closed lap).
+    pub fn point_at(&self, s_m: f64) -> [f64; 2] {
+        let n = self.points.len();
+        let edges = if self.closed { n } else { n - 1 };
+        let mut s = if self.closed {
+            s_m.rem_euclid(self.length_m)
+        } else {
+            s_m.clamp(0.0, self.length_m)
+        };
+        for k in 0..edges {
+            let (a, b) = (self.points[k], self.points[(k + 1) % n]);
+            let len = dist(a, b);
+            if s <= len || k + 1 == edges {
+                let t = if len > 0.0 {
+                    (s / len).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                return [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
+            }
+            s -= len;
+        }
+        self.points[0]
+    }
+
+    /// The vertices strictly between lap distances `from_m` and `to_m`, with the two end
+    /// points: the course's own shape over that stretch.
+    pub fn stretch(&self, from_m: f64, to_m: f64) -> Vec<[f64; 2]> {
+        let n = self.points.len();
+        let mut out = vec![self.point_at(from_m)];
+        let mut acc = 0.0;
+        let laps = if self.closed { 2 } else { 1 };
+        let edges = if self.closed { n } else { n - 1 };
+        'outer: for lap in 0..laps {
+            for k in 0..edges {
+                let s_vertex = acc;
+                acc += dist(self.points[k], self.points[(k + 1) % n]);
+                let _ = lap;
+                if s_vertex > from_m && s_vertex < to_m {
+                    out.push(self.points[k]);
+                } else if s_vertex >= to_m {
+                    break 'outer;
+                }
+            }
+        }
+        out.push(self.point_at(to_m));
+        out
+    }
+}
+
 /// Euclidean distance between two points, metres.
 pub fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
     (a[0] - b[0]).hypot(a[1] - b[1])
@@ -340,7 +407,8 @@ fn first_crossing(points: &[[f64; 2]], closed: bool) -> Option<(usize, usize)> {
         let j = (((y - lo[1]) / cell) as usize).min(cells_per_side - 1);
         (i, j)
     };
-    let mut grid: std::collections::HashMap<(usize, usize), Vec<usize>> = std::collections::HashMap::new();
+    let mut grid: std::collections::HashMap<(usize, usize), Vec<usize>> =
+        std::collections::HashMap::new();
     for e in 0..edges {
         let (a, b) = edge(e);
         let (i0, j0) = key(a[0].min(b[0]), a[1].min(b[1]));
@@ -351,7 +419,8 @@ fn first_crossing(points: &[[f64; 2]], closed: bool) -> Option<(usize, usize)> {
             }
         }
     }
-    let adjacent = |a: usize, b: usize| a.abs_diff(b) <= 1 || (closed && a.abs_diff(b) == edges - 1);
+    let adjacent =
+        |a: usize, b: usize| a.abs_diff(b) <= 1 || (closed && a.abs_diff(b) == edges - 1);
     let mut best: Option<(usize, usize)> = None;
     for list in grid.values() {
         for (k, &a) in list.iter().enumerate() {
@@ -367,7 +436,9 @@ fn first_crossing(points: &[[f64; 2]], closed: bool) -> Option<(usize, usize)> {
 }
 
 fn segments_cross((a, b): ([f64; 2], [f64; 2]), (c, d): ([f64; 2], [f64; 2])) -> bool {
-    let orient = |p: [f64; 2], q: [f64; 2], r: [f64; 2]| (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0]);
+    let orient = |p: [f64; 2], q: [f64; 2], r: [f64; 2]| {
+        (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
+    };
     let (d1, d2) = (orient(a, b, c), orient(a, b, d));
     let (d3, d4) = (orient(c, d, a), orient(c, d, b));
     d1 * d2 < 0.0 && d3 * d4 < 0.0
@@ -415,12 +486,22 @@ mod tests {
             })
             .collect();
         let c = build("eight".into(), &eight).unwrap();
-        assert!(c.warnings.iter().any(|w| w.contains("crosses itself")), "{:?}", c.warnings);
+        assert!(
+            c.warnings.iter().any(|w| w.contains("crosses itself")),
+            "{:?}",
+            c.warnings
+        );
     }
 
     #[test]
     fn too_few_points() {
         let e = build("p".into(), &[(0.0, 0.0), (0.0, 0.0), (0.001, 0.0)]).unwrap_err();
-        assert_eq!(e, CourseError::TooFewPoints { feature: "p".into(), distinct: 2 });
+        assert_eq!(
+            e,
+            CourseError::TooFewPoints {
+                feature: "p".into(),
+                distinct: 2
+            }
+        );
     }
 }

@@ -98,10 +98,7 @@ impl Projection {
             phi += d * (2.0 * (j + 1) as f64 * chi).sin();
         }
         let lam = eta_p.sinh().atan2(xi_p.cos());
-        (
-            wrap_pi(lam + self.lon0_rad).to_degrees(),
-            phi.to_degrees(),
-        )
+        (wrap_pi(lam + self.lon0_rad).to_degrees(), phi.to_degrees())
     }
 }
 
@@ -122,13 +119,22 @@ mod tests {
 
     #[test]
     fn round_trip_anywhere() {
-        for (lon, lat) in [(18.1, 50.5), (-95.36, 29.75), (144.97, -37.85), (179.99, 0.0), (-179.99, 65.0)] {
+        for (lon, lat) in [
+            (18.1, 50.5),
+            (-95.36, 29.75),
+            (144.97, -37.85),
+            (179.99, 0.0),
+            (-179.99, 65.0),
+        ] {
             let p = Projection::centred_at(lon, lat);
             for (dl, dp) in [(0.0, 0.0), (0.03, -0.02), (-0.05, 0.04)] {
                 let xy = p.forward(lon + dl, lat + dp);
                 let (lo, la) = p.inverse(xy[0], xy[1]);
                 let dlon = wrap_pi((lo - lon - dl).to_radians()).to_degrees();
-                assert!(dlon.abs() < 1e-9 && (la - lat - dp).abs() < 1e-9, "{lon} {lat}");
+                assert!(
+                    dlon.abs() < 1e-9 && (la - lat - dp).abs() < 1e-9,
+                    "{lon} {lat}"
+                );
             }
         }
     }

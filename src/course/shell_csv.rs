@@ -26,7 +26,12 @@ pub fn read(text: &str) -> Result<Vec<TraceLine>, CourseError> {
         let num = |j: usize, what: &str| {
             rec.get(j)
                 .and_then(|v| v.parse::<f64>().ok())
-                .ok_or_else(|| CourseError::Parse(format!("line {line}: {what} `{}` is not a number", rec.get(j).unwrap_or(""))))
+                .ok_or_else(|| {
+                    CourseError::Parse(format!(
+                        "line {line}: {what} `{}` is not a number",
+                        rec.get(j).unwrap_or("")
+                    ))
+                })
         };
         points.push((num(lon_i, "LongX")?, num(lat_i, "LatY")?));
     }

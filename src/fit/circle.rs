@@ -51,7 +51,8 @@ pub fn taubin(points: &[[f64; 2]]) -> Option<([f64; 2], f64)> {
         myz += y * z;
         mzz += z * z;
     }
-    let (mxx, myy, mxy, mxz, myz, mzz) = (mxx / nf, myy / nf, mxy / nf, mxz / nf, myz / nf, mzz / nf);
+    let (mxx, myy, mxy, mxz, myz, mzz) =
+        (mxx / nf, myy / nf, mxy / nf, mxz / nf, myz / nf, mzz / nf);
     let mz = mxx + myy;
     let cov_xy = mxx * myy - mxy * mxy;
     let var_z = mzz - mz * mz;
@@ -92,7 +93,11 @@ pub fn geometric(points: &[[f64; 2]], lines: &[Line], start: ([f64; 2], f64)) ->
         points
             .iter()
             .map(|q| ((q[0] - p[0]).hypot(q[1] - p[1]) - p[2]).powi(2))
-            .chain(lines.iter().map(|l| (l.n[0] * p[0] + l.n[1] * p[1] - l.d - p[2]).powi(2)))
+            .chain(
+                lines
+                    .iter()
+                    .map(|l| (l.n[0] * p[0] + l.n[1] * p[1] - l.d - p[2]).powi(2)),
+            )
             .sum()
     };
     let mut c0 = cost(&p);
@@ -115,7 +120,10 @@ pub fn geometric(points: &[[f64; 2]], lines: &[Line], start: ([f64; 2], f64)) ->
             add([-dx / d, -dy / d, -1.0], d - p[2]);
         }
         for l in lines {
-            add([l.n[0], l.n[1], -1.0], l.n[0] * p[0] + l.n[1] * p[1] - l.d - p[2]);
+            add(
+                [l.n[0], l.n[1], -1.0],
+                l.n[0] * p[0] + l.n[1] * p[1] - l.d - p[2],
+            );
         }
         let mut improved = false;
         for _ in 0..30 {
@@ -130,7 +138,8 @@ pub fn geometric(points: &[[f64; 2]], lines: &[Line], start: ([f64; 2], f64)) ->
             let trial = [p[0] + delta[0], p[1] + delta[1], p[2] + delta[2]];
             let c1 = cost(&trial);
             if c1.is_finite() && c1 <= c0 {
-                let small = delta.iter().map(|d| d.abs()).fold(0.0, f64::max) < 1e-10 * (1.0 + p[2].abs());
+                let small =
+                    delta.iter().map(|d| d.abs()).fold(0.0, f64::max) < 1e-10 * (1.0 + p[2].abs());
                 p = trial;
                 c0 = c1;
                 lambda = (lambda * 0.3).max(1e-12);
@@ -166,7 +175,8 @@ pub fn geometric(points: &[[f64; 2]], lines: &[Line], start: ([f64; 2], f64)) ->
 }
 
 fn det3(a: &[[f64; 3]; 3]) -> f64 {
-    a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
+    a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1])
+        - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
         + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
 }
 
@@ -179,7 +189,16 @@ fn invert3(a: [[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
     for (i, row) in inv.iter_mut().enumerate() {
         for (j, v) in row.iter_mut().enumerate() {
             // Cofactor of a[j][i].
-            let (r0, r1) = ([0, 1, 2].into_iter().filter(|&k| k != j).collect::<Vec<_>>(), [0, 1, 2].into_iter().filter(|&k| k != i).collect::<Vec<_>>());
+            let (r0, r1) = (
+                [0, 1, 2]
+                    .into_iter()
+                    .filter(|&k| k != j)
+                    .collect::<Vec<_>>(),
+                [0, 1, 2]
+                    .into_iter()
+                    .filter(|&k| k != i)
+                    .collect::<Vec<_>>(),
+            );
             let minor = a[r0[0]][r1[0]] * a[r0[1]][r1[1]] - a[r0[0]][r1[1]] * a[r0[1]][r1[0]];
             let sign = if (i + j) % 2 == 0 { 1.0 } else { -1.0 };
             *v = sign * minor / det;
@@ -220,7 +239,16 @@ mod tests {
         // A 90° turn of radius 20 about the origin between the lines x = 20 (entry) and
         // y = 20 (exit); centre on the inside of both.
         let pts = arc([0.0, 0.0], 20.0, 0.5, 1.0, 2);
-        let lines = [Line { n: [-1.0, 0.0], d: -20.0 }, Line { n: [0.0, -1.0], d: -20.0 }];
+        let lines = [
+            Line {
+                n: [-1.0, 0.0],
+                d: -20.0,
+            },
+            Line {
+                n: [0.0, -1.0],
+                d: -20.0,
+            },
+        ];
         let g = geometric(&pts, &lines, ([2.0, 1.0], 15.0)).unwrap();
         assert!((g.radius_m - 20.0).abs() < 1e-8, "{g:?}");
     }

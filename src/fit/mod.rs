@@ -169,7 +169,11 @@ impl Work {
             let (a, b) = (self.pts[k], self.pts[k + 1]);
             let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
             let l2 = dx * dx + dy * dy;
-            let t = if l2 > 0.0 { (((q[0] - a[0]) * dx + (q[1] - a[1]) * dy) / l2).clamp(0.0, 1.0) } else { 0.0 };
+            let t = if l2 > 0.0 {
+                (((q[0] - a[0]) * dx + (q[1] - a[1]) * dy) / l2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
             let p = [a[0] + t * dx, a[1] + t * dy];
             let d = dist(p, q);
             if d < best.0 {
@@ -182,6 +186,38 @@ impl Work {
 
 fn wrap(a: f64) -> f64 {
     (a + PI).rem_euclid(2.0 * PI) - PI
+}
+
+/// The noise to judge turns by, and the edge length to thin to.
+///
+/// A hand trace (edges much longer than its noise) is taken at the user's noise and not
+/// thinned below twice that. A dense trace — a logger's or a survey's points a metre or
+/// so apart — says more about its own noise than the user can: each vertex's distance
+/// from the chord of its neighbours is noise plus a sagitta that is tiny at such
+/// spacing, so a robust spread of those distances (MAD, scaled for Gaussian noise and
+/// for the chord's own noise, `√1.5`) estimates σ. Such a trace is thinned to 5 m edges,
+/// long enough for a 250 m bend to turn measurably from vertex to vertex.
+fn working_noise(pts: &[[f64; 2]], user_sigma: f64) -> (f64, f64) {
+    let mut edges: Vec<f64> = pts.windows(2).map(|p| dist(p[0], p[1])).collect();
+    edges.sort_by(f64::total_cmp);
+    let median_edge = edges[edges.len() / 2];
+    if median_edge >= 4.0 * user_sigma || pts.len() < 20 {
+        return (user_sigma, 2.0 * user_sigma);
+    }
+    let mut dev: Vec<f64> = pts
+        .windows(3)
+        .filter_map(|p| {
+            let (dx, dy) = (p[2][0] - p[0][0], p[2][1] - p[0][1]);
+            let l = dx.hypot(dy);
+            (l > 0.0).then(|| (dx * (p[1][1] - p[0][1]) - dy * (p[1][0] - p[0][0])) / l)
+        })
+        .collect();
+    dev.sort_by(f64::total_cmp);
+    let med = dev[dev.len() / 2];
+    let mut abs: Vec<f64> = dev.iter().map(|d| (d - med).abs()).collect();
+    abs.sort_by(f64::total_cmp);
+    let sigma = (1.4826 * abs[abs.len() / 2] / 1.5f64.sqrt()).clamp(0.005, user_sigma);
+    (sigma, 5.0f64.max(2.0 * sigma))
 }
 
 /// Indices of a thinned polyline: vertices kept so that no kept edge is shorter than
@@ -209,8 +245,8 @@ struct Run {
 /// Fits straights and arcs to a course.
 pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
     let w = Work::new(course);
-    let sigma = options.noise_m.max(1e-3);
-    let keep = thin(&w.pts, 2.0 * sigma);
+    let (sigma, min_edge) = working_noise(&w.pts, options.noise_m.max(1e-3));
+    let keep = thin(&w.pts, min_edge);
     let kp = |i: usize| w.pts[keep[i]];
     let m = keep.len();
     // Heading changes at kept interior vertices.
@@ -230,9 +266,21 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
     let orig_range = |a_kept: usize, b_kept: usize| keep[a_kept]..=keep[b_kept];
     let mut lines: Vec<Option<(Line, f64, usize)>> = Vec::with_capacity(runs.len() + 1);
     for k in 0..=runs.len() {
-        let lo = if k == 0 { 0 } else { keep[runs[k - 1].last] + 1 };
-        let hi = if k == runs.len() { w.pts.len() - 1 } else { keep[runs[k].first].saturating_sub(1) };
-        let mut pts: Vec<[f64; 2]> = if lo <= hi { w.pts[lo..=hi].to_vec() } else { Vec::new() };
+        let lo = if k == 0 {
+            0
+        } else {
+            keep[runs[k - 1].last] + 1
+        };
+        let hi = if k == runs.len() {
+            w.pts.len() - 1
+        } else {
+            keep[runs[k].first].saturating_sub(1)
+        };
+        let mut pts: Vec<[f64; 2]> = if lo <= hi {
+            w.pts[lo..=hi].to_vec()
+        } else {
+            Vec::new()
+        };
         if w.closed && !runs.is_empty() && (k == 0 || k == runs.len()) {
             // The straight across the cut is one straight: fit it from both sides.
             let (lo2, hi2) = if k == 0 {
@@ -265,6 +313,8 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
     struct ArcFit {
         circle: circle::Circle,
         run: Run,
+        n_points: usize,
+        n_lines: usize,
         s_in: f64,
         s_out: f64,
     }
@@ -278,9 +328,7 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
     for (k, run) in runs.iter().enumerate() {
         let range = orig_range(run.first, run.last);
         let mut pts: Vec<[f64; 2]> = w.pts[range.clone()].to_vec();
-        let oriented = |l: &Option<(Line, f64, usize)>| {
-            l.map(|(line, _, _)| orient(line, &pts))
-        };
+        let oriented = |l: &Option<(Line, f64, usize)>| l.map(|(line, _, _)| orient(line, &pts));
         let entry = oriented(&lines[k]);
         let exit = oriented(&lines[k + 1]);
         let tangents: Vec<Line> = entry.iter().chain(exit.iter()).copied().collect();
@@ -334,11 +382,17 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
         arcs.push(ArcFit {
             circle,
             run: *run,
+            n_points: pts.len(),
+            n_lines: tangents.len(),
             s_in,
             s_out,
         });
     }
-    let pooled = if dof > 0 { (sq / dof as f64).sqrt() } else { sigma };
+    let pooled = if dof > 0 {
+        (sq / dof as f64).sqrt()
+    } else {
+        sigma
+    };
     // Neighbouring arcs must not overlap.
     for k in 1..arcs.len() {
         if arcs[k - 1].s_out > arcs[k].s_in {
@@ -357,16 +411,26 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
     let mut cursor = 0.0;
     let turn_between = |a: f64, b: f64| -> f64 {
         // Net heading change of the working polyline between two distances.
-        let edge_at = |s: f64| w.s.partition_point(|&v| v <= s).saturating_sub(1).min(w.pts.len() - 2);
+        let edge_at = |s: f64| {
+            w.s.partition_point(|&v| v <= s)
+                .saturating_sub(1)
+                .min(w.pts.len() - 2)
+        };
         let (ea, eb) = (edge_at(a), edge_at(b));
-        (ea + 1..=eb).map(|k| wrap(w.heading(k) - w.heading(k - 1))).sum()
+        (ea + 1..=eb)
+            .map(|k| wrap(w.heading(k) - w.heading(k - 1)))
+            .sum()
     };
     let straight = |from: f64, to: f64, line: Option<(Line, f64, usize)>| {
         let turn = turn_between(from, to);
         Segment {
             index: 0,
             kind: SegmentKind::Straight,
-            direction: if turn >= 0.0 { Direction::Left } else { Direction::Right },
+            direction: if turn >= 0.0 {
+                Direction::Left
+            } else {
+                Direction::Right
+            },
             radius_m: None,
             radius_se_m: None,
             centre: None,
@@ -374,7 +438,13 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
             turn_rad: turn,
             start_m: from,
             end_m: to,
-            rms_m: line.map_or(0.0, |l| if l.2 > 0 { (l.1 / l.2 as f64).sqrt() } else { 0.0 }),
+            rms_m: line.map_or(0.0, |l| {
+                if l.2 > 0 {
+                    (l.1 / l.2 as f64).sqrt()
+                } else {
+                    0.0
+                }
+            }),
         }
     };
     for (k, a) in arcs.iter().enumerate() {
@@ -391,11 +461,23 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
         while (sweep - a.run.turn).abs() > PI {
             sweep += 2.0 * PI * (a.run.turn - sweep).signum();
         }
-        let se = (c.unit_covariance[2][2] * pooled * pooled).sqrt();
+        // With many residual degrees of freedom an arc's own scatter is the better noise
+        // estimate (a dense trace); with few, the lap's pooled noise is.
+        let own_dof = (a.n_points + a.n_lines).saturating_sub(3);
+        let scale = if own_dof >= 8 && c.rms_m.is_finite() {
+            (c.rms_m * (a.n_points as f64 / own_dof as f64).sqrt()).max(1e-3)
+        } else {
+            pooled
+        };
+        let se = (c.unit_covariance[2][2] * scale * scale).sqrt();
         raw.push(Segment {
             index: 0,
             kind: SegmentKind::Arc,
-            direction: if a.run.sign > 0.0 { Direction::Left } else { Direction::Right },
+            direction: if a.run.sign > 0.0 {
+                Direction::Left
+            } else {
+                Direction::Right
+            },
             radius_m: Some(c.radius_m),
             radius_se_m: se.is_finite().then_some(se),
             centre: Some(c.centre),
@@ -438,7 +520,11 @@ fn relabel(mut raw: Vec<Segment>, w: &Work) -> Vec<Segment> {
     }
     let l = w.length_m;
     for s in &mut raw {
-        let start = if w.closed { (s.start_m + w.offset_m).rem_euclid(l) } else { s.start_m };
+        let start = if w.closed {
+            (s.start_m + w.offset_m).rem_euclid(l)
+        } else {
+            s.start_m
+        };
         s.start_m = if (l - start).abs() < 1e-9 { 0.0 } else { start };
         s.end_m = s.start_m + s.length_m;
     }
@@ -447,9 +533,16 @@ fn relabel(mut raw: Vec<Segment>, w: &Work) -> Vec<Segment> {
 }
 
 fn point_at(w: &Work, s: f64) -> [f64; 2] {
-    let k = w.s.partition_point(|&v| v <= s).saturating_sub(1).min(w.pts.len() - 2);
+    let k =
+        w.s.partition_point(|&v| v <= s)
+            .saturating_sub(1)
+            .min(w.pts.len() - 2);
     let len = w.s[k + 1] - w.s[k];
-    let t = if len > 0.0 { ((s - w.s[k]) / len).clamp(0.0, 1.0) } else { 0.0 };
+    let t = if len > 0.0 {
+        ((s - w.s[k]) / len).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     let (a, b) = (w.pts[k], w.pts[k + 1]);
     [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]
 }
@@ -461,18 +554,37 @@ fn point_at(w: &Work, s: f64) -> [f64; 2] {
 /// bridge a sign flip or two that noise causes inside a turn, and keep a run when its
 /// total heading change is both at least `min_turn_deg` and `k` noise deviations of its
 /// end edges.
-fn find_runs(theta: &[f64], edge_len: &dyn Fn(usize) -> f64, sigma: f64, options: &FitOptions) -> Vec<Run> {
+fn find_runs(
+    theta: &[f64],
+    edge_len: &dyn Fn(usize) -> f64,
+    sigma: f64,
+    options: &FitOptions,
+) -> Vec<Run> {
     let m = theta.len();
     // Smooth over a neighbour only across an edge no longer than twice the other edge:
     // a lone vertex in the middle of a long straight must not join the turns at its ends.
     let smooth = |i: usize| {
-        let e = |k: usize| if k + 1 < m { edge_len(k) } else { f64::INFINITY };
+        let e = |k: usize| {
+            if k + 1 < m {
+                edge_len(k)
+            } else {
+                f64::INFINITY
+            }
+        };
         let (prev, next) = (edge_len(i - 1), edge_len(i));
         let before = if i >= 2 { e(i - 2) } else { prev };
         let after = if i + 2 < m { e(i + 1) } else { next };
         theta[i]
-            + if prev <= 2.0 * before.min(next) { theta[i - 1] } else { 0.0 }
-            + if next <= 2.0 * after.min(prev) { theta[i + 1] } else { 0.0 }
+            + if prev <= 2.0 * before.min(next) {
+                theta[i - 1]
+            } else {
+                0.0
+            }
+            + if next <= 2.0 * after.min(prev) {
+                theta[i + 1]
+            } else {
+                0.0
+            }
     };
     let floor = 0.5f64.to_radians();
     let mut runs: Vec<Run> = Vec::new();
@@ -486,13 +598,22 @@ fn find_runs(theta: &[f64], edge_len: &dyn Fn(usize) -> f64, sigma: f64, options
         let sign = t.signum();
         let mut j = i;
         while j + 2 < m {
-            let next = if j + 3 < m { smooth(j + 1) } else { theta[j + 1] };
+            let next = if j + 3 < m {
+                smooth(j + 1)
+            } else {
+                theta[j + 1]
+            };
             if next.signum() != sign || next.abs() < floor {
                 break;
             }
             j += 1;
         }
-        runs.push(Run { first: i, last: j, sign, turn: theta[i..=j].iter().sum() });
+        runs.push(Run {
+            first: i,
+            last: j,
+            sign,
+            turn: theta[i..=j].iter().sum(),
+        });
         i = j + 1;
     }
     // Bridge gaps of up to two vertices whose own turning is small next to the turns on
@@ -503,10 +624,20 @@ fn find_runs(theta: &[f64], edge_len: &dyn Fn(usize) -> f64, sigma: f64, options
             let gap = r.first - prev.last - 1;
             let gap_turn: f64 = theta[prev.last + 1..r.first].iter().sum();
             let across: f64 = (prev.last..r.first).map(edge_len).sum();
-            let inside: f64 = (prev.first..prev.last).chain(r.first..r.last).map(edge_len).sum::<f64>()
+            let inside: f64 = (prev.first..prev.last)
+                .chain(r.first..r.last)
+                .map(edge_len)
+                .sum::<f64>()
                 / ((prev.last - prev.first) + (r.last - r.first)).max(1) as f64;
-            let short = across <= 2.0 * (gap + 1) as f64 * inside.max(edge_len(prev.last - 1).min(edge_len(r.first)));
-            if prev.sign == r.sign && gap <= 2 && short && gap_turn.abs() < 0.5 * prev.turn.abs().min(r.turn.abs()) {
+            let short = across
+                <= 2.0
+                    * (gap + 1) as f64
+                    * inside.max(edge_len(prev.last - 1).min(edge_len(r.first)));
+            if prev.sign == r.sign
+                && gap <= 2
+                && short
+                && gap_turn.abs() < 0.5 * prev.turn.abs().min(r.turn.abs())
+            {
                 prev.last = r.last;
                 prev.turn = theta[prev.first..=prev.last].iter().sum();
                 continue;
@@ -543,7 +674,10 @@ fn fit_line(pts: &[[f64; 2]]) -> Option<(Line, f64, usize)> {
     let angle = 0.5 * (2.0 * sxy).atan2(sxx - syy);
     let nrm = [-angle.sin(), angle.cos()];
     let d = nrm[0] * mx + nrm[1] * my;
-    let rss: f64 = pts.iter().map(|p| (nrm[0] * p[0] + nrm[1] * p[1] - d).powi(2)).sum();
+    let rss: f64 = pts
+        .iter()
+        .map(|p| (nrm[0] * p[0] + nrm[1] * p[1] - d).powi(2))
+        .sum();
     Some((Line { n: nrm, d }, rss, pts.len()))
 }
 
@@ -555,7 +689,10 @@ fn orient(line: Line, turn_points: &[[f64; 2]]) -> Line {
     if side >= 0.0 {
         line
     } else {
-        Line { n: [-line.n[0], -line.n[1]], d: -line.d }
+        Line {
+            n: [-line.n[0], -line.n[1]],
+            d: -line.d,
+        }
     }
 }
 
@@ -574,7 +711,10 @@ fn initial_guess(pts: &[[f64; 2]], run: &Run, w: &Work, keep: &[usize]) -> ([f64
     let k = keep[run.first].min(w.pts.len() - 2);
     let h = w.heading(k) + 0.5 * run.turn;
     let side = run.sign;
-    ([mid[0] - side * r * h.sin(), mid[1] + side * r * h.cos()], r)
+    (
+        [mid[0] - side * r * h.sin(), mid[1] + side * r * h.cos()],
+        r,
+    )
 }
 
 fn fit_circle(pts: &[[f64; 2]], lines: &[Line], guess: ([f64; 2], f64)) -> Option<circle::Circle> {

@@ -38,7 +38,11 @@ fn stadium(l: f64, r: f64, step_deg: f64, start_shift: usize) -> Vec<[f64; 2]> {
 fn exact_stadium_gives_its_radii_and_length() {
     let c = course(stadium(200.0, 30.0, 12.0, 0), true);
     let f = fit(&c, &FitOptions::default());
-    let arcs: Vec<&Segment> = f.segments.iter().filter(|s| s.kind == SegmentKind::Arc).collect();
+    let arcs: Vec<&Segment> = f
+        .segments
+        .iter()
+        .filter(|s| s.kind == SegmentKind::Arc)
+        .collect();
     assert_eq!(arcs.len(), 2, "{:#?}", f.segments);
     for a in &arcs {
         assert!((a.radius_m.unwrap() - 30.0).abs() < 1e-6, "{a:?}");
@@ -54,7 +58,11 @@ fn a_turn_across_the_start_line_is_one_turn() {
     // Start the lap in the middle of a turn.
     let c = course(stadium(200.0, 30.0, 12.0, 8), true);
     let f = fit(&c, &FitOptions::default());
-    let arcs = f.segments.iter().filter(|s| s.kind == SegmentKind::Arc).count();
+    let arcs = f
+        .segments
+        .iter()
+        .filter(|s| s.kind == SegmentKind::Arc)
+        .count();
     assert_eq!(arcs, 2, "{:#?}", f.segments);
     let total: f64 = f.segments.iter().map(|s| s.length_m).sum();
     assert!((total - c.length_m).abs() < 1e-9);

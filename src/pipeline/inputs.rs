@@ -45,7 +45,10 @@ fn read_text(path: &Path) -> Result<String, InputError> {
 }
 
 /// Parses TOML into `T`, turning serde's message into one line with the line number.
-fn parse_toml<T: serde::de::DeserializeOwned>(path: &Path, text: &str) -> Result<T, InputError> {
+pub(super) fn parse_toml<T: serde::de::DeserializeOwned>(
+    path: &Path,
+    text: &str,
+) -> Result<T, InputError> {
     toml::from_str(text).map_err(|e| {
         let message = e.message().trim().replace('\n', " ");
         // A missing field belongs to no line; its span only points at the table.

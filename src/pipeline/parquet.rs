@@ -19,7 +19,7 @@ pub fn write_surface_parquet(
 ) -> Result<(), InputError> {
     let col = |name: &str, v: Vec<Option<f64>>| Column::new(name.into(), v);
     let cells = &surface.cells;
-    let mut df = DataFrame::new_infer_height(vec![
+    let df = DataFrame::new_infer_height(vec![
         col("r3_m", cells.iter().map(|c| Some(c.r3_m)).collect()),
         col(
             "aa_deg",
@@ -36,6 +36,10 @@ pub fn write_surface_parquet(
         ),
     ])
     .map_err(|e| polars_error(path, e))?;
+    write_frame(path, df)
+}
+
+fn write_frame(path: &Path, mut df: DataFrame) -> Result<(), InputError> {
     super::write_atomic(path, |w| {
         ParquetWriter::new(w)
             .finish(&mut df)
@@ -46,6 +50,71 @@ pub fn write_surface_parquet(
         path: path.to_path_buf(),
         source,
     })
+}
+
+/// Writes fitted segments: `index` (UInt32), `kind`, `direction` (String), `radius_m`,
+/// `radius_se_m` (Float64, null for straights), `length_m`, `turn_deg`, `start_m`,
+/// `end_m`, `rms_m` (Float64).
+pub fn write_segments_parquet(
+    path: &Path,
+    segments: &[crate::fit::Segment],
+) -> Result<(), InputError> {
+    let f = |name: &str, v: Vec<f64>| Column::new(name.into(), v);
+    let o = |name: &str, v: Vec<Option<f64>>| Column::new(name.into(), v);
+    let kind = |s: &crate::fit::Segment| format!("{:?}", s.kind).to_lowercase();
+    let dir = |s: &crate::fit::Segment| format!("{:?}", s.direction).to_lowercase();
+    let df = DataFrame::new_infer_height(vec![
+        Column::new(
+            "index".into(),
+            segments.iter().map(|s| s.index as u32).collect::<Vec<_>>(),
+        ),
+        Column::new("kind".into(), segments.iter().map(kind).collect::<Vec<_>>()),
+        Column::new(
+            "direction".into(),
+            segments.iter().map(dir).collect::<Vec<_>>(),
+        ),
+        o("radius_m", segments.iter().map(|s| s.radius_m).collect()),
+        o(
+            "radius_se_m",
+            segments.iter().map(|s| s.radius_se_m).collect(),
+        ),
+        f("length_m", segments.iter().map(|s| s.length_m).collect()),
+        f(
+            "turn_deg",
+            segments.iter().map(|s| s.turn_rad.to_degrees()).collect(),
+        ),
+        f("start_m", segments.iter().map(|s| s.start_m).collect()),
+        f("end_m", segments.iter().map(|s| s.end_m).collect()),
+        f("rms_m", segments.iter().map(|s| s.rms_m).collect()),
+    ])
+    .map_err(|e| polars_error(path, e))?;
+    write_frame(path, df)
+}
+
+/// Writes turn weights: `radius_m` (null for the straight row), `radius_se_m`,
+/// `length_m`, `weight` (all Float64), one row per turn and one for the straights.
+pub fn write_weights_parquet(
+    path: &Path,
+    weights: &crate::weights::Weights,
+) -> Result<(), InputError> {
+    let t = weights.turns();
+    let straight_m = weights.straight_weight() * weights.total_length_m();
+    let mut radius: Vec<Option<f64>> = t.iter().map(|t| Some(t.radius_m)).collect();
+    let mut se: Vec<Option<f64>> = t.iter().map(|t| t.radius_se_m).collect();
+    let mut length: Vec<f64> = t.iter().map(|t| t.length_m).collect();
+    let mut weight: Vec<f64> = t.iter().map(|t| t.weight).collect();
+    radius.push(None);
+    se.push(None);
+    length.push(straight_m);
+    weight.push(weights.straight_weight());
+    let df = DataFrame::new_infer_height(vec![
+        Column::new("radius_m".into(), radius),
+        Column::new("radius_se_m".into(), se),
+        Column::new("length_m".into(), length),
+        Column::new("weight".into(), weight),
+    ])
+    .map_err(|e| polars_error(path, e))?;
+    write_frame(path, df)
 }
 
 /// Reads `(radius_m, length_m)` rows from a Parquet weights file.

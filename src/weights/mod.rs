@@ -3,11 +3,15 @@
 //! A weight is a turn's length over the lap's length; straights carry weight but no
 //! steering error. Rows arrive as `(radius_m, length_m)` with `None` for a straight.
 
+use crate::fit::{FittedCourse, SegmentKind};
+
 /// One turn (or class of turns) and its share of the lap.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TurnWeight {
     /// Turn radius, turn centre to rear-axle centre, metres.
     pub radius_m: f64,
+    /// Standard error of the radius when it was fitted to a trace, metres.
+    pub radius_se_m: Option<f64>,
     /// Distance driven at this radius per lap, metres.
     pub length_m: f64,
     /// `length_m / total length`.
@@ -20,6 +24,36 @@ pub struct Weights {
     turns: Vec<TurnWeight>,
     straight_length_m: f64,
     total_length_m: f64,
+}
+
+/// Default histogram edges for Eco-marathon courses, metres: tight street corners to
+/// sweeping bends, the rest open-ended.
+pub const DEFAULT_BIN_EDGES_M: [f64; 10] = [
+    0.0,
+    10.0,
+    15.0,
+    20.0,
+    30.0,
+    45.0,
+    70.0,
+    100.0,
+    150.0,
+    f64::INFINITY,
+];
+
+/// One bar of the histogram.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Bin {
+    /// `lo-hi m`.
+    pub label: String,
+    /// Lower edge, inclusive.
+    pub radius_lo_m: f64,
+    /// Upper edge, exclusive.
+    pub radius_hi_m: f64,
+    /// Distance driven at radii in the bin per lap, metres.
+    pub length_m: f64,
+    /// Its share of the lap.
+    pub weight: f64,
 }
 
 /// A weights table that cannot be used.
@@ -71,6 +105,7 @@ impl Weights {
                 Some(radius_m) if radius_m.is_finite() && radius_m > 0.0 => {
                     turns.push(TurnWeight {
                         radius_m,
+                        radius_se_m: None,
                         length_m,
                         weight: 0.0,
                     })
@@ -127,6 +162,62 @@ impl Weights {
             .map(|r| r.map(|r| (r.radius_m, r.length_m)).map_err(csv_error))
             .collect::<Result<Vec<_>, _>>()?;
         Self::from_rows(rows)
+    }
+
+    /// Weights of a fitted course: one turn per arc, with its radius's standard error;
+    /// straights (and transitions, were there any) as straight distance.
+    pub fn from_fit(course: &FittedCourse) -> Result<Self, WeightsError> {
+        let rows = course.segments.iter().map(|s| match (s.kind, s.radius_m) {
+            (SegmentKind::Arc, Some(r)) => (Some(r), s.length_m),
+            _ => (None, s.length_m),
+        });
+        let mut w = Self::from_rows(rows)?;
+        let ses = course
+            .segments
+            .iter()
+            .filter(|s| s.kind == SegmentKind::Arc && s.radius_m.is_some())
+            .map(|s| s.radius_se_m);
+        for (t, se) in w.turns.iter_mut().zip(ses) {
+            t.radius_se_m = se;
+        }
+        Ok(w)
+    }
+
+    /// The same course with every turn's radius replaced (for propagating uncertainty).
+    pub fn with_radii(&self, radii_m: &[f64]) -> Self {
+        let mut w = self.clone();
+        for (t, &r) in w.turns.iter_mut().zip(radii_m) {
+            t.radius_m = r;
+        }
+        w
+    }
+
+    /// The distance-by-radius histogram over `edges_m` (ascending; the last bin is open
+    /// above when the last edge is infinite).
+    pub fn histogram(&self, edges_m: &[f64]) -> Vec<Bin> {
+        edges_m
+            .windows(2)
+            .map(|e| {
+                let (lo, hi) = (e[0], e[1]);
+                let length_m: f64 = self
+                    .turns
+                    .iter()
+                    .filter(|t| t.radius_m >= lo && t.radius_m < hi)
+                    .map(|t| t.length_m)
+                    .sum();
+                Bin {
+                    label: if hi.is_finite() {
+                        format!("{lo}-{hi} m")
+                    } else {
+                        format!(">= {lo} m")
+                    },
+                    radius_lo_m: lo,
+                    radius_hi_m: hi,
+                    length_m,
+                    weight: length_m / self.total_length_m,
+                }
+            })
+            .collect()
     }
 
     /// The turns, in input order.
