@@ -26,6 +26,7 @@ pub mod linkage;
 pub mod mileage;
 pub mod pipeline;
 pub mod rng;
+pub mod synthetic;
 pub mod tire;
 pub mod vehicle;
 pub mod weights;

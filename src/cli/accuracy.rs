@@ -1,5 +1,111 @@
-use super::output::*;
-use anyhow::Result;
-pub fn run(_c: usize, _s: u64, _n: &[f64]) -> Result<FitOut> {
-    anyhow::bail!("todo")
+//! `fit-accuracy`: the fitter against synthetic courses, one row per noise level.
+
+use super::format::Render;
+use ackertrack::synthetic::{accuracy, Accuracy};
+use anyhow::{bail, Result};
+use serde::Serialize;
+
+#[derive(Serialize)]
+pub struct AccuracyRow {
+    pub noise_m: f64,
+    pub courses: usize,
+    pub arcs_ge_30deg: usize,
+    pub recall_pct: f64,
+    pub phantom_arcs: usize,
+    pub radius_err_median_pct: f64,
+    pub radius_err_p90_pct: f64,
+    pub common_radius_err_median_pct: f64,
+    pub common_radius_err_p90_pct: f64,
+    pub oracle_radius_err_median_pct: f64,
+    pub oracle_radius_err_p90_pct: f64,
+    pub se95_coverage_pct: f64,
+    pub mileage_err_median_pct: f64,
+    pub mileage_interval_coverage_pct: f64,
+}
+
+#[derive(Serialize)]
+pub struct AccuracyOut {
+    pub seed: u64,
+    pub rows: Vec<AccuracyRow>,
+}
+
+impl From<Accuracy> for AccuracyRow {
+    fn from(a: Accuracy) -> Self {
+        Self {
+            noise_m: a.noise_m,
+            courses: a.courses,
+            arcs_ge_30deg: a.arcs,
+            recall_pct: 100.0 * a.recall,
+            phantom_arcs: a.phantoms,
+            radius_err_median_pct: 100.0 * a.radius_err.0,
+            radius_err_p90_pct: 100.0 * a.radius_err.1,
+            common_radius_err_median_pct: 100.0 * a.radius_err_common.0,
+            common_radius_err_p90_pct: 100.0 * a.radius_err_common.1,
+            oracle_radius_err_median_pct: 100.0 * a.oracle_err.0,
+            oracle_radius_err_p90_pct: 100.0 * a.oracle_err.1,
+            se95_coverage_pct: 100.0 * a.se_coverage,
+            mileage_err_median_pct: 100.0 * a.mileage_err_median,
+            mileage_interval_coverage_pct: 100.0 * a.mileage_interval_coverage,
+        }
+    }
+}
+
+impl Render for AccuracyOut {
+    fn summary(&self) -> Vec<(&'static str, String)> {
+        vec![("seed", self.seed.to_string())]
+    }
+    fn rows(&self) -> (Vec<&'static str>, Vec<Vec<String>>) {
+        (
+            vec![
+                "noise_m",
+                "courses",
+                "arcs",
+                "recall%",
+                "phantoms",
+                "med_err%",
+                "p90_err%",
+                "common_med%",
+                "common_p90%",
+                "oracle_med%",
+                "oracle_p90%",
+                "se95_cov%",
+                "mpg_err_med%",
+                "mpg_int_cov%",
+            ],
+            self.rows
+                .iter()
+                .map(|r| {
+                    vec![
+                        format!("{}", r.noise_m),
+                        r.courses.to_string(),
+                        r.arcs_ge_30deg.to_string(),
+                        format!("{:.1}", r.recall_pct),
+                        r.phantom_arcs.to_string(),
+                        format!("{:.2}", r.radius_err_median_pct),
+                        format!("{:.2}", r.radius_err_p90_pct),
+                        format!("{:.2}", r.common_radius_err_median_pct),
+                        format!("{:.2}", r.common_radius_err_p90_pct),
+                        format!("{:.2}", r.oracle_radius_err_median_pct),
+                        format!("{:.2}", r.oracle_radius_err_p90_pct),
+                        format!("{:.1}", r.se95_coverage_pct),
+                        format!("{:.2}", r.mileage_err_median_pct),
+                        format!("{:.1}", r.mileage_interval_coverage_pct),
+                    ]
+                })
+                .collect(),
+        )
+    }
+}
+
+pub fn run(courses: usize, seed: u64, noise_m: &[f64]) -> Result<AccuracyOut> {
+    if courses == 0 || noise_m.iter().any(|n| !(*n > 0.0)) {
+        bail!("--courses must be at least 1 and every --noise-m positive");
+    }
+    Ok(AccuracyOut {
+        seed,
+        rows: noise_m
+            .iter()
+            .map(|&n| accuracy(courses, n, seed).into())
+            .collect(),
+    })
 }

@@ -334,19 +334,27 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
         let tangents: Vec<Line> = entry.iter().chain(exit.iter()).copied().collect();
         let guess = initial_guess(&pts, run, &w, &keep);
         let mut circle = fit_circle(&pts, &tangents, guess);
-        // Drop edge vertices that belong to the straights, then refit.
-        if let Some(c) = circle {
-            let off = |p: [f64; 2]| (dist(p, c.centre) - c.radius_m).abs();
-            let limit = 3.0 * sigma;
-            let before = pts.len();
-            while pts.len() > 2 && off(pts[0]) > limit {
-                pts.remove(0);
+        // Drop edge vertices that belong to the straights, worst first, refitting each time.
+        while let Some(c) = circle {
+            if pts.len() <= 2 {
+                break;
             }
-            while pts.len() > 2 && off(*pts.last().expect("non-empty")) > limit {
+            let off = |p: [f64; 2]| (dist(p, c.centre) - c.radius_m).abs();
+            let (head, tail) = (off(pts[0]), off(*pts.last().expect("non-empty")));
+            if head.max(tail) <= 2.5 * sigma {
+                break;
+            }
+            if head >= tail {
+                pts.remove(0);
+            } else {
                 pts.pop();
             }
-            if pts.len() != before {
-                circle = fit_circle(&pts, &tangents, (c.centre, c.radius_m)).or(circle);
+            let refit = taubin(&pts)
+                .filter(|g| g.1 < 1e5)
+                .unwrap_or((c.centre, c.radius_m));
+            circle = fit_circle(&pts, &tangents, refit).or(Some(c));
+            if circle == Some(c) {
+                break;
             }
         }
         let circle = circle.unwrap_or(circle::Circle {
@@ -549,11 +557,20 @@ fn point_at(w: &Work, s: f64) -> [f64; 2] {
 
 /// Turns on the thinned polyline. A single vertex's heading change is too noisy to
 /// judge when its edges are short (1 m of noise on 6 m edges is ±18°), but the heading
-/// change over a run of vertices only carries the noise of the run's two end edges. So:
-/// group vertices by the sign of their heading change smoothed over three vertices,
-/// bridge a sign flip or two that noise causes inside a turn, and keep a run when its
-/// total heading change is both at least `min_turn_deg` and `k` noise deviations of its
-/// end edges.
+/// change over a window of vertices only carries the noise of the window's two end
+/// edges. So:
+///
+/// 1. a vertex *seeds* a turn when the heading change over a window of 1, 3 or 5
+///    vertices centred on it exceeds `k` noise deviations of the window's end edges and
+///    its own change has the same sign and at least a third of the window's mean;
+/// 2. consecutive seeds of one sign form a run, which grows over neighbours that turn
+///    the same way by at least a third of the run's typical vertex (the tangent points
+///    and the shallow ends of transitions) and either by more than twice their own
+///    noise or across an edge no longer than the run's own;
+/// 3. runs of one sign separated by one or two vertices whose edges are no longer than
+///    the runs' own, and which undo less than half of their turning, are one turn
+///    (noise flipped those vertices);
+/// 4. a run is kept when its total change is at least `min_turn_deg`.
 fn find_runs(
     theta: &[f64],
     edge_len: &dyn Fn(usize) -> f64,
@@ -561,97 +578,115 @@ fn find_runs(
     options: &FitOptions,
 ) -> Vec<Run> {
     let m = theta.len();
-    // Smooth over a neighbour only across an edge no longer than twice the other edge:
-    // a lone vertex in the middle of a long straight must not join the turns at its ends.
-    let smooth = |i: usize| {
-        let e = |k: usize| {
-            if k + 1 < m {
-                edge_len(k)
-            } else {
-                f64::INFINITY
-            }
-        };
-        let (prev, next) = (edge_len(i - 1), edge_len(i));
-        let before = if i >= 2 { e(i - 2) } else { prev };
-        let after = if i + 2 < m { e(i + 1) } else { next };
-        theta[i]
-            + if prev <= 2.0 * before.min(next) {
-                theta[i - 1]
-            } else {
-                0.0
-            }
-            + if next <= 2.0 * after.min(prev) {
-                theta[i + 1]
-            } else {
-                0.0
-            }
+    let k = options.threshold_sigmas;
+    let sd_pair = |a: f64, b: f64| sigma * 2f64.sqrt() * (1.0 / (a * a) + 1.0 / (b * b)).sqrt();
+    // Window i-h..=i+h: entered by edge i-h-1, left by edge i+h.
+    let window_z = |i: usize, h: usize| -> Option<f64> {
+        if i < h + 1 || i + h + 1 >= m {
+            return None;
+        }
+        let sum: f64 = theta[i - h..=i + h].iter().sum();
+        // The centre must carry its share of the window's turning, or a quiet straight
+        // vertex next to a turn would seed on the turn's strength.
+        if theta[i] * sum <= 0.0 || theta[i].abs() < sum.abs() / (2 * h + 1) as f64 / 3.0 {
+            return None;
+        }
+        Some(sum / sd_pair(edge_len(i - h - 1), edge_len(i + h)))
     };
-    let floor = 0.5f64.to_radians();
+    let seed = |i: usize| -> f64 {
+        let mut best = 0.0f64;
+        for h in 0..3 {
+            if let Some(z) = window_z(i, h) {
+                if z.abs() > best.abs() {
+                    best = z;
+                }
+            }
+        }
+        best
+    };
+    let z: Vec<f64> = (0..m)
+        .map(|i| if i == 0 || i + 1 == m { 0.0 } else { seed(i) })
+        .collect();
     let mut runs: Vec<Run> = Vec::new();
     let mut i = 1;
     while i + 1 < m {
-        let t = if i + 2 < m { smooth(i) } else { theta[i] };
-        if t.abs() < floor {
+        if z[i].abs() <= k {
             i += 1;
             continue;
         }
-        let sign = t.signum();
+        let sign = z[i].signum();
         let mut j = i;
-        while j + 2 < m {
-            let next = if j + 3 < m {
-                smooth(j + 1)
-            } else {
-                theta[j + 1]
-            };
-            if next.signum() != sign || next.abs() < floor {
-                break;
-            }
+        while j + 2 < m && z[j + 1].abs() > k && z[j + 1] * sign > 0.0 {
             j += 1;
         }
         runs.push(Run {
             first: i,
             last: j,
             sign,
-            turn: theta[i..=j].iter().sum(),
+            turn: 0.0,
         });
         i = j + 1;
     }
-    // Bridge gaps of up to two vertices whose own turning is small next to the turns on
-    // either side: noise inside one turn.
+    // Grow each run over neighbours that turn the same way.
+    let own_sd = |i: usize| sd_pair(edge_len(i - 1), edge_len(i));
+    let typical = |r: &Run| {
+        let mut v: Vec<f64> = theta[r.first..=r.last].iter().map(|t| t.abs()).collect();
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let max_inside = |r: &Run| (r.first..r.last).map(edge_len).fold(0.0f64, f64::max);
+    let joins = |g: usize, r: &Run| {
+        // The edge from the run to the candidate.
+        let link = if g < r.first {
+            edge_len(g)
+        } else {
+            edge_len(g - 1)
+        };
+        theta[g] * r.sign > 0.0
+            && theta[g].abs() >= typical(r) / 3.0
+            && (theta[g].abs() > 2.0 * own_sd(g) || link <= 1.5 * max_inside(r))
+    };
+    for idx in 0..runs.len() {
+        let lo_limit = if idx == 0 { 1 } else { runs[idx - 1].last + 1 };
+        while runs[idx].first > lo_limit && joins(runs[idx].first - 1, &runs[idx]) {
+            runs[idx].first -= 1;
+        }
+        let hi_limit = if idx + 1 < runs.len() {
+            runs[idx + 1].first - 1
+        } else {
+            m - 2
+        };
+        while runs[idx].last < hi_limit && joins(runs[idx].last + 1, &runs[idx]) {
+            runs[idx].last += 1;
+        }
+    }
+    // Bridge vertices that noise flipped inside one turn.
     let mut merged: Vec<Run> = Vec::new();
     for r in runs {
         if let Some(prev) = merged.last_mut() {
-            let gap = r.first - prev.last - 1;
-            let gap_turn: f64 = theta[prev.last + 1..r.first].iter().sum();
-            let across: f64 = (prev.last..r.first).map(edge_len).sum();
-            let inside: f64 = (prev.first..prev.last)
+            let gap = r.first.saturating_sub(prev.last + 1);
+            let inside = (prev.first..prev.last)
                 .chain(r.first..r.last)
                 .map(edge_len)
-                .sum::<f64>()
-                / ((prev.last - prev.first) + (r.last - r.first)).max(1) as f64;
-            let short = across
-                <= 2.0
-                    * (gap + 1) as f64
-                    * inside.max(edge_len(prev.last - 1).min(edge_len(r.first)));
-            if prev.sign == r.sign
-                && gap <= 2
-                && short
-                && gap_turn.abs() < 0.5 * prev.turn.abs().min(r.turn.abs())
-            {
+                .fold(0.0f64, f64::max);
+            let short = (prev.last..r.first).all(|e| edge_len(e) <= 1.5 * inside);
+            let gap_turn: f64 = theta[prev.last + 1..r.first].iter().sum();
+            let both: f64 = theta[prev.first..=prev.last]
+                .iter()
+                .chain(&theta[r.first..=r.last])
+                .sum();
+            if prev.sign == r.sign && gap <= 2 && short && gap_turn.abs() < 0.5 * both.abs() {
                 prev.last = r.last;
-                prev.turn = theta[prev.first..=prev.last].iter().sum();
                 continue;
             }
         }
         merged.push(r);
     }
-    let k = options.threshold_sigmas;
     let min_turn = options.min_turn_deg.to_radians();
-    merged.retain(|r| {
-        let (a, b) = (edge_len(r.first - 1), edge_len(r.last));
-        let sd = sigma * 2f64.sqrt() * (1.0 / (a * a) + 1.0 / (b * b)).sqrt();
-        r.sign * r.turn > 0.0 && r.turn.abs() >= min_turn && r.turn.abs() > k * sd
-    });
+    for r in &mut merged {
+        r.turn = theta[r.first..=r.last].iter().sum();
+    }
+    merged.retain(|r| r.sign * r.turn > 0.0 && r.turn.abs() >= min_turn);
     merged
 }
 
@@ -717,10 +752,13 @@ fn initial_guess(pts: &[[f64; 2]], run: &Run, w: &Work, keep: &[usize]) -> ([f64
     )
 }
 
+/// No road a vehicle drives turns tighter than this; a fit below it is noise.
+const MIN_RADIUS_M: f64 = 3.0;
+
 fn fit_circle(pts: &[[f64; 2]], lines: &[Line], guess: ([f64; 2], f64)) -> Option<circle::Circle> {
     let c = geometric(pts, lines, guess)?;
     // A fit that ran away (a turn of a few vertices that noise made nearly straight) is no fit.
-    (c.radius_m < 100.0 * guess.1.max(1.0)).then_some(c)
+    (c.radius_m < 100.0 * guess.1.max(1.0) && c.radius_m >= MIN_RADIUS_M).then_some(c)
 }
 
 #[cfg(test)]

@@ -1,0 +1,598 @@
+//! Synthetic traced courses with known geometry, and the fitter's accuracy on them.
+//!
+//! A course is a random closed lap of straights, circular arcs (12–250 m), clothoid
+//! transitions, chicanes, compound turns and hairpins, placed anywhere on the globe. It
+//! is then "traced" as a person traces a map: a vertex every 6–18° of heading in curves
+//! (median 12°) and every 30–300 m on straights, with Gaussian position noise, and
+//! written as GeoJSON or KML text. [`accuracy`] runs the real ingest and fit on those
+//! texts and compares with the truth and with an *oracle*: a geometric circle fit told
+//! exactly which traced vertices lie on each true arc.
+
+use crate::course::{ingest, IngestOptions, Projection, TraceFormat};
+use crate::fit::{circle, fit, FitOptions, FittedCourse, SegmentKind};
+use crate::linkage::{Chassis, Linkage};
+use crate::mileage::{loss_interval, mileage_loss, Energy, LossModel};
+use crate::rng::Rng;
+use crate::weights::Weights;
+use std::f64::consts::PI;
+
+/// One piece of a true course.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Piece {
+    /// A straight of this length, metres.
+    Straight(f64),
+    /// An arc: radius (m) and signed turn (rad, positive left).
+    Arc(f64, f64),
+    /// A clothoid: length (m), curvature at start and end (1/m, signed).
+    Transition(f64, f64, f64),
+}
+
+/// A true arc of the course, for scoring.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrueArc {
+    /// Index of the piece.
+    pub piece: usize,
+    /// Radius, metres.
+    pub radius_m: f64,
+    /// Signed turn, radians.
+    pub turn_rad: f64,
+    /// Midpoint, metres in the generator's frame.
+    pub mid: [f64; 2],
+}
+
+/// A synthetic course and its trace.
+#[derive(Clone, Debug)]
+pub struct SyntheticCourse {
+    /// The pieces, in driving order.
+    pub pieces: Vec<Piece>,
+    /// The arcs, for scoring.
+    pub arcs: Vec<TrueArc>,
+    /// The traced vertices (noisy), metres.
+    pub trace_xy: Vec<[f64; 2]>,
+    /// For each traced vertex, the piece it was sampled on.
+    pub trace_piece: Vec<usize>,
+    /// The traced vertices as (lon, lat).
+    pub lonlat: Vec<(f64, f64)>,
+    /// The generator's projection.
+    pub projection: Projection,
+    /// The true `(radius or None, length)` distance table, transitions split finely.
+    pub true_rows: Vec<(Option<f64>, f64)>,
+}
+
+const STEP_M: f64 = 0.25;
+
+struct Sample {
+    p: [f64; 2],
+    heading: f64,
+    curvature: f64,
+    piece: usize,
+}
+
+/// Integrates the pieces from the origin heading east.
+fn integrate(pieces: &[Piece]) -> Vec<Sample> {
+    let mut out = Vec::new();
+    let (mut p, mut h) = ([0.0, 0.0], 0.0f64);
+    for (i, piece) in pieces.iter().enumerate() {
+        let (len, k0, k1) = match *piece {
+            Piece::Straight(l) => (l, 0.0, 0.0),
+            Piece::Arc(r, t) => (r * t.abs(), t.signum() / r, t.signum() / r),
+            Piece::Transition(l, a, b) => (l, a, b),
+        };
+        let n = (len / STEP_M).ceil().max(1.0) as usize;
+        let ds = len / n as f64;
+        for j in 0..n {
+            let u = (j as f64 + 0.5) / n as f64;
+            let k = k0 + (k1 - k0) * u;
+            out.push(Sample {
+                p,
+                heading: h,
+                curvature: k0 + (k1 - k0) * j as f64 / n as f64,
+                piece: i,
+            });
+            // Midpoint rule for the heading within the step: exact for arcs and straights.
+            let hm = h + 0.5 * k * ds;
+            p = [p[0] + ds * hm.cos(), p[1] + ds * hm.sin()];
+            h += k * ds;
+        }
+    }
+    out.push(Sample {
+        p,
+        heading: h,
+        curvature: 0.0,
+        piece: pieces.len() - 1,
+    });
+    out
+}
+
+fn log_uniform(rng: &mut Rng, lo: f64, hi: f64) -> f64 {
+    (rng.range(lo.ln(), hi.ln())).exp()
+}
+
+/// A random closed lap (heading east at the origin, counter-clockwise overall).
+pub fn random_pieces(rng: &mut Rng) -> Vec<Piece> {
+    loop {
+        let n_turns = 5 + (rng.uniform() * 7.0) as usize;
+        // Turn groups: each a list of (radius, signed turn) arcs driven back to back.
+        let mut groups: Vec<Vec<(f64, f64)>> = Vec::new();
+        for _ in 0..n_turns {
+            let kind = rng.uniform();
+            let sign = if rng.uniform() < 0.75 { 1.0 } else { -1.0 };
+            let r = log_uniform(rng, 12.0, 250.0);
+            let g = if kind < 0.12 {
+                // Chicane: left then right (or right then left).
+                let t = rng.range(30.0, 60.0).to_radians();
+                vec![
+                    (r.min(80.0), sign * t),
+                    (log_uniform(rng, 12.0, 80.0), -sign * t),
+                ]
+            } else if kind < 0.22 {
+                // Compound: two radii, one direction.
+                let r2 = r * rng.range(1.6, 2.5);
+                vec![
+                    (r, sign * rng.range(40.0, 90.0).to_radians()),
+                    (r2.min(250.0), sign * rng.range(40.0, 90.0).to_radians()),
+                ]
+            } else if kind < 0.30 {
+                // Hairpin beyond 180°.
+                vec![(
+                    rng.range(12.0, 40.0),
+                    sign * rng.range(170.0, 200.0).to_radians(),
+                )]
+            } else {
+                vec![(r, sign * rng.range(30.0, 140.0).to_radians())]
+            };
+            groups.push(g);
+        }
+        // Scale the left turns so the lap turns exactly +360°.
+        let pos: f64 = groups
+            .iter()
+            .flatten()
+            .filter(|a| a.1 > 0.0)
+            .map(|a| a.1)
+            .sum();
+        let neg: f64 = groups
+            .iter()
+            .flatten()
+            .filter(|a| a.1 < 0.0)
+            .map(|a| a.1)
+            .sum();
+        if pos <= 0.0 {
+            continue;
+        }
+        let scale = (2.0 * PI - neg) / pos;
+        if !(0.4..=2.5).contains(&scale) {
+            continue;
+        }
+        let mut ok = true;
+        for a in groups.iter_mut().flatten() {
+            if a.1 > 0.0 {
+                a.1 *= scale;
+            }
+            if a.1.abs() > 210f64.to_radians() || a.1.abs() < 20f64.to_radians() {
+                ok = false;
+            }
+        }
+        if !ok {
+            continue;
+        }
+        // Pieces: straight, then the group (single arcs may get clothoid transitions).
+        let mut pieces = Vec::new();
+        for g in &groups {
+            pieces.push(Piece::Straight(rng.range(30.0, 400.0)));
+            if g.len() == 1 && rng.uniform() < 0.5 {
+                let (r, t) = g[0];
+                let lt = (rng.range(0.2, 0.6) * r).min(40.0);
+                let k = t.signum() / r;
+                let arc_turn = t - t.signum() * lt / r; // each transition turns lt/(2r)
+                if arc_turn.abs() > 10f64.to_radians() {
+                    pieces.push(Piece::Transition(lt, 0.0, k));
+                    pieces.push(Piece::Arc(r, arc_turn));
+                    pieces.push(Piece::Transition(lt, k, 0.0));
+                    continue;
+                }
+            }
+            for &(r, t) in g {
+                pieces.push(Piece::Arc(r, t));
+            }
+        }
+        if let Some(closed) = close(pieces) {
+            return closed;
+        }
+    }
+}
+
+/// Adjusts two straights so the lap ends where it starts; `None` if that needs a
+/// straight shorter than 20 m.
+fn close(mut pieces: Vec<Piece>) -> Option<Vec<Piece>> {
+    let samples = integrate(&pieces);
+    let end = samples.last().expect("non-empty").p;
+    // Headings of the straights.
+    let straights: Vec<(usize, f64)> = pieces
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| matches!(p, Piece::Straight(_)))
+        .map(|(i, _)| {
+            (
+                i,
+                samples
+                    .iter()
+                    .find(|s| s.piece == i)
+                    .map_or(0.0, |s| s.heading),
+            )
+        })
+        .collect();
+    // The pair closest to perpendicular.
+    let mut best = None;
+    for a in 0..straights.len() {
+        for b in a + 1..straights.len() {
+            let cross = (straights[b].1 - straights[a].1).sin().abs();
+            if best.is_none_or(|(_, _, c)| cross > c) {
+                best = Some((a, b, cross));
+            }
+        }
+    }
+    let (a, b, cross) = best?;
+    if cross < 0.5 {
+        return None;
+    }
+    let (ia, ha) = straights[a];
+    let (ib, hb) = straights[b];
+    // Solve da·ua + db·ub = −end.
+    let (ua, ub) = ([ha.cos(), ha.sin()], [hb.cos(), hb.sin()]);
+    let det = ua[0] * ub[1] - ua[1] * ub[0];
+    let da = (-end[0] * ub[1] + end[1] * ub[0]) / det;
+    let db = (ua[0] * -end[1] - ua[1] * -end[0]) / det;
+    let len = |p: &Piece| if let Piece::Straight(l) = p { *l } else { 0.0 };
+    let (la, lb) = (len(&pieces[ia]) + da, len(&pieces[ib]) + db);
+    if la < 20.0 || lb < 20.0 {
+        return None;
+    }
+    pieces[ia] = Piece::Straight(la);
+    pieces[ib] = Piece::Straight(lb);
+    Some(pieces)
+}
+
+/// Traces `pieces` as a person would, with `noise_m` of noise, at a random place.
+pub fn trace(pieces: Vec<Piece>, noise_m: f64, rng: &mut Rng) -> SyntheticCourse {
+    let samples = integrate(&pieces);
+    let mut trace_xy = Vec::new();
+    let mut trace_piece = Vec::new();
+    let mut last_s = 0usize;
+    let mut target_dh = rng.range(6.0, 18.0).to_radians();
+    let mut target_ds = rng.range(30.0, 300.0);
+    let push = |i: usize, xy: &mut Vec<[f64; 2]>, pc: &mut Vec<usize>, rng: &mut Rng| {
+        let p = samples[i].p;
+        xy.push([p[0] + noise_m * rng.normal(), p[1] + noise_m * rng.normal()]);
+        pc.push(samples[i].piece);
+    };
+    push(0, &mut trace_xy, &mut trace_piece, rng);
+    for i in 1..samples.len() - 1 {
+        let curved = samples[i].curvature != 0.0;
+        let dh = (samples[i].heading - samples[last_s].heading).abs();
+        let ds = (i - last_s) as f64 * STEP_M;
+        let boundary = (samples[i].curvature != 0.0) != (samples[i - 1].curvature != 0.0);
+        if (curved && dh >= target_dh)
+            || (!curved && ds >= target_ds)
+            || (boundary && ds > 5.0 && rng.uniform() < 0.5)
+        {
+            push(i, &mut trace_xy, &mut trace_piece, rng);
+            last_s = i;
+            target_dh = rng.range(6.0, 18.0).to_radians();
+            target_ds = rng.range(30.0, 300.0);
+        }
+    }
+    let lon = rng.range(-180.0, 180.0);
+    let lat = rng.range(-60.0, 60.0);
+    let projection = Projection::centred_at(lon, lat);
+    let mut lonlat: Vec<(f64, f64)> = trace_xy
+        .iter()
+        .map(|p| projection.inverse(p[0], p[1]))
+        .collect();
+    lonlat.push(lonlat[0]);
+    let mut arcs = Vec::new();
+    let mut true_rows = Vec::new();
+    for (i, piece) in pieces.iter().enumerate() {
+        match *piece {
+            Piece::Straight(l) => true_rows.push((None, l)),
+            Piece::Arc(r, t) => {
+                let own: Vec<&Sample> = samples.iter().filter(|s| s.piece == i).collect();
+                arcs.push(TrueArc {
+                    piece: i,
+                    radius_m: r,
+                    turn_rad: t,
+                    mid: own[own.len() / 2].p,
+                });
+                true_rows.push((Some(r), r * t.abs()));
+            }
+            Piece::Transition(l, a, b) => {
+                for j in 0..16 {
+                    let k = (a + (b - a) * (j as f64 + 0.5) / 16.0).abs();
+                    true_rows.push(((k > 1e-9).then(|| 1.0 / k), l / 16.0));
+                }
+            }
+        }
+    }
+    SyntheticCourse {
+        pieces,
+        arcs,
+        trace_xy,
+        trace_piece,
+        lonlat,
+        projection,
+        true_rows,
+    }
+}
+
+/// The trace as GeoJSON text.
+pub fn to_geojson(c: &SyntheticCourse) -> String {
+    let coords: Vec<String> = c
+        .lonlat
+        .iter()
+        .map(|(lon, lat)| format!("[{lon:.8},{lat:.8}]"))
+        .collect();
+    format!(
+        r#"{{"type":"FeatureCollection","features":[{{"type":"Feature","properties":{{"name":"synthetic"}},"geometry":{{"type":"LineString","coordinates":[{}]}}}}]}}"#,
+        coords.join(",")
+    )
+}
+
+/// The trace as KML text, tuples split over lines as Google Earth writes them.
+pub fn to_kml(c: &SyntheticCourse) -> String {
+    let coords: Vec<String> = c
+        .lonlat
+        .iter()
+        .map(|(lon, lat)| format!("{lon:.8},{lat:.8},0"))
+        .collect();
+    format!(
+        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<kml xmlns=\"http://www.opengis.net/kml/2.2\"><Document><Folder><Placemark><name>synthetic</name><LineString><coordinates>\n{}\n</coordinates></LineString></Placemark></Folder></Document></kml>\n",
+        coords.join("\n")
+    )
+}
+
+/// The fitter's figures at one noise level.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Accuracy {
+    /// Noise, metres.
+    pub noise_m: f64,
+    /// Courses generated.
+    pub courses: usize,
+    /// True arcs turning at least 30°.
+    pub arcs: usize,
+    /// Share of them found.
+    pub recall: f64,
+    /// Fitted arcs with no true curve within 20 m of their middle.
+    pub phantoms: usize,
+    /// Median and 90th percentile of |radius error| / radius, ours.
+    pub radius_err: (f64, f64),
+    /// The same over arcs the oracle can fit (≥ 3 vertices): ours, then the oracle's.
+    pub radius_err_common: (f64, f64),
+    /// The oracle's median and 90th percentile on those arcs.
+    pub oracle_err: (f64, f64),
+    /// Share of found arcs whose 95 % interval holds the true radius.
+    pub se_coverage: f64,
+    /// Median over courses of |mileage loss from the fit − from the truth| / truth.
+    pub mileage_err_median: f64,
+    /// Share of courses whose 95 % mileage interval holds the true loss.
+    pub mileage_interval_coverage: f64,
+}
+
+fn quantile(v: &mut [f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+/// Generates `courses` synthetic courses at `noise_m`, fits them through the real
+/// ingest (GeoJSON and KML alternately), and scores the result.
+pub fn accuracy(courses: usize, noise_m: f64, seed: u64) -> Accuracy {
+    let chassis = Chassis::new(0.6255, 1.6).expect("valid chassis");
+    let linkage = Linkage::from_tie_rod(0.6255, 0.50, 14f64.to_radians()).expect("valid linkage");
+    let energy = Energy {
+        cornering_stiffness_n_per_rad: 5695.65,
+        drag_n: 17.15,
+        mileage_mpg: 4700.0,
+    };
+    let mut rng = Rng::new(seed ^ noise_m.to_bits());
+    let (mut errs, mut common_ours, mut common_oracle) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut arcs_total, mut found, mut phantoms, mut covered) = (0usize, 0usize, 0usize, 0usize);
+    let (mut mileage_errs, mut interval_hits) = (Vec::new(), 0usize);
+    for k in 0..courses {
+        let pieces = random_pieces(&mut rng);
+        let syn = trace(pieces, noise_m, &mut rng);
+        let (text, format) = if k % 2 == 0 {
+            (to_geojson(&syn), TraceFormat::GeoJson)
+        } else {
+            (to_kml(&syn), TraceFormat::Kml)
+        };
+        let course = ingest(text.as_bytes(), format, &IngestOptions::default())
+            .expect("synthetic traces ingest");
+        let fitted: FittedCourse = fit(
+            &course,
+            &FitOptions {
+                noise_m,
+                ..FitOptions::default()
+            },
+        );
+        // Fitted arcs' middles in the generator's frame.
+        let to_gen = |q: [f64; 2]| {
+            let (lon, lat) = course.projection.inverse(q[0], q[1]);
+            syn.projection.forward(lon, lat)
+        };
+        let fitted_arcs: Vec<(usize, [f64; 2])> = fitted
+            .segments
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| s.kind == SegmentKind::Arc)
+            .map(|(i, s)| (i, to_gen(course.point_at(0.5 * (s.start_m + s.end_m)))))
+            .collect();
+        let mut used = vec![false; fitted_arcs.len()];
+        for arc in syn
+            .arcs
+            .iter()
+            .filter(|a| a.turn_rad.abs() >= 30f64.to_radians())
+        {
+            arcs_total += 1;
+            let tol = 0.35 * arc.radius_m * arc.turn_rad.abs() + 10.0;
+            let best = fitted_arcs
+                .iter()
+                .enumerate()
+                .filter(|(j, (i, m))| {
+                    !used[*j]
+                        && crate::course::dist(*m, arc.mid) < tol
+                        && fitted.segments[*i].turn_rad.signum() == arc.turn_rad.signum()
+                })
+                .min_by(|a, b| {
+                    crate::course::dist(a.1 .1, arc.mid)
+                        .total_cmp(&crate::course::dist(b.1 .1, arc.mid))
+                });
+            let Some((j, (i, _))) = best else { continue };
+            used[j] = true;
+            found += 1;
+            let s = &fitted.segments[*i];
+            let r = s.radius_m.expect("arcs have a radius");
+            let err = (r - arc.radius_m).abs() / arc.radius_m;
+            errs.push(err);
+            if let Some(se) = s.radius_se_m {
+                if (r - arc.radius_m).abs() <= 1.96 * se {
+                    covered += 1;
+                }
+            }
+            // The oracle: the vertices sampled on this arc.
+            let pts: Vec<[f64; 2]> = syn
+                .trace_xy
+                .iter()
+                .zip(&syn.trace_piece)
+                .filter(|(_, &p)| p == arc.piece)
+                .map(|(q, _)| *q)
+                .collect();
+            if let Some(start) = circle::taubin(&pts) {
+                if let Some(c) = circle::geometric(&pts, &[], start) {
+                    common_ours.push(err);
+                    common_oracle.push((c.radius_m - arc.radius_m).abs() / arc.radius_m);
+                }
+            }
+        }
+        // Phantoms: fitted arcs with no true curve near their middle.
+        let curve_points: Vec<[f64; 2]> = integrate(&syn.pieces)
+            .into_iter()
+            .filter(|s| s.curvature != 0.0)
+            .map(|s| s.p)
+            .collect();
+        for (_, m) in &fitted_arcs {
+            if !curve_points
+                .iter()
+                .any(|q| crate::course::dist(*q, *m) < 20.0)
+            {
+                phantoms += 1;
+            }
+        }
+        // Mileage from fitted weights against the truth.
+        let truth = Weights::from_rows(syn.true_rows.iter().copied()).expect("true weights");
+        let est = Weights::from_fit(&fitted).expect("fitted weights");
+        if let (Ok(t), Ok(e)) = (
+            mileage_loss(&chassis, &linkage, &truth, &energy, LossModel::Paper),
+            mileage_loss(&chassis, &linkage, &est, &energy, LossModel::Paper),
+        ) {
+            mileage_errs.push((e.mpg_lost - t.mpg_lost).abs() / t.mpg_lost);
+            if let Some((lo, hi)) = loss_interval(
+                &chassis,
+                &linkage,
+                &est,
+                &energy,
+                LossModel::Paper,
+                k as u64,
+            ) {
+                if (lo..=hi).contains(&t.mpg_lost) {
+                    interval_hits += 1;
+                }
+            }
+        }
+    }
+    let n_mileage = mileage_errs.len().max(1);
+    Accuracy {
+        noise_m,
+        courses,
+        arcs: arcs_total,
+        recall: found as f64 / arcs_total.max(1) as f64,
+        phantoms,
+        radius_err: (quantile(&mut errs.clone(), 0.5), quantile(&mut errs, 0.9)),
+        radius_err_common: (
+            quantile(&mut common_ours.clone(), 0.5),
+            quantile(&mut common_ours, 0.9),
+        ),
+        oracle_err: (
+            quantile(&mut common_oracle.clone(), 0.5),
+            quantile(&mut common_oracle, 0.9),
+        ),
+        se_coverage: covered as f64 / found.max(1) as f64,
+        mileage_err_median: quantile(&mut mileage_errs, 0.5),
+        mileage_interval_coverage: interval_hits as f64 / n_mileage as f64,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn laps_close_and_turn_once() {
+        let mut rng = Rng::new(3);
+        for _ in 0..20 {
+            let pieces = random_pieces(&mut rng);
+            let s = integrate(&pieces);
+            let end = s.last().unwrap();
+            assert!(end.p[0].hypot(end.p[1]) < 1e-6 * 1e4, "{:?}", end.p);
+            assert!((end.heading - 2.0 * PI).abs() < 1e-9);
+        }
+    }
+}
+
+#[cfg(test)]
+mod debug {
+    use super::*;
+    #[test]
+    #[ignore]
+    fn dump() {
+        let mut rng = Rng::new(1 ^ 0.5f64.to_bits());
+        for _ in 0..3 {
+            let syn = trace(random_pieces(&mut rng), 0.5, &mut rng);
+            let course = ingest(
+                to_geojson(&syn).as_bytes(),
+                TraceFormat::GeoJson,
+                &IngestOptions::default(),
+            )
+            .unwrap();
+            let f = fit(
+                &course,
+                &FitOptions {
+                    noise_m: 0.5,
+                    ..FitOptions::default()
+                },
+            );
+            for a in &syn.arcs {
+                eprintln!(
+                    "TRUE r={:.1} turn={:.1} mid={:.0?} nv={}",
+                    a.radius_m,
+                    a.turn_rad.to_degrees(),
+                    a.mid,
+                    syn.trace_piece.iter().filter(|&&p| p == a.piece).count()
+                );
+            }
+            for s in f.segments.iter().filter(|s| s.kind == SegmentKind::Arc) {
+                let q = course.point_at(0.5 * (s.start_m + s.end_m));
+                let (lon, lat) = course.projection.inverse(q[0], q[1]);
+                let g = syn.projection.forward(lon, lat);
+                eprintln!(
+                    "FIT r={:.1} turn={:.1} mid={:.0?} len={:.0}",
+                    s.radius_m.unwrap(),
+                    s.turn_rad.to_degrees(),
+                    g,
+                    s.length_m
+                );
+            }
+            eprintln!("----");
+        }
+    }
+}
