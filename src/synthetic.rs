@@ -556,7 +556,7 @@ mod debug {
     #[ignore]
     fn dump() {
         let mut rng = Rng::new(1 ^ 0.5f64.to_bits());
-        for _ in 0..3 {
+        for _ in 0..6 {
             let syn = trace(random_pieces(&mut rng), 0.5, &mut rng);
             let course = ingest(
                 to_geojson(&syn).as_bytes(),
@@ -571,25 +571,45 @@ mod debug {
                     ..FitOptions::default()
                 },
             );
-            for a in &syn.arcs {
+            let fitted: Vec<([f64; 2], f64, f64)> = f
+                .segments
+                .iter()
+                .filter(|s| s.kind == SegmentKind::Arc)
+                .map(|s| {
+                    let q = course.point_at(0.5 * (s.start_m + s.end_m));
+                    let (lon, lat) = course.projection.inverse(q[0], q[1]);
+                    (
+                        syn.projection.forward(lon, lat),
+                        s.radius_m.unwrap(),
+                        s.turn_rad.to_degrees(),
+                    )
+                })
+                .collect();
+            for a in syn
+                .arcs
+                .iter()
+                .filter(|a| a.turn_rad.abs() >= 30f64.to_radians())
+            {
+                let near = fitted
+                    .iter()
+                    .min_by(|x, y| {
+                        crate::course::dist(x.0, a.mid).total_cmp(&crate::course::dist(y.0, a.mid))
+                    })
+                    .unwrap();
+                let pieces: Vec<String> = syn.pieces
+                    [a.piece.saturating_sub(1)..(a.piece + 2).min(syn.pieces.len())]
+                    .iter()
+                    .map(|p| format!("{p:.0?}"))
+                    .collect();
                 eprintln!(
-                    "TRUE r={:.1} turn={:.1} mid={:.0?} nv={}",
+                    "TRUE r={:.1} turn={:.1} nv={} | nearest fit d={:.0} r={:.1} turn={:.1} | {}",
                     a.radius_m,
                     a.turn_rad.to_degrees(),
-                    a.mid,
-                    syn.trace_piece.iter().filter(|&&p| p == a.piece).count()
-                );
-            }
-            for s in f.segments.iter().filter(|s| s.kind == SegmentKind::Arc) {
-                let q = course.point_at(0.5 * (s.start_m + s.end_m));
-                let (lon, lat) = course.projection.inverse(q[0], q[1]);
-                let g = syn.projection.forward(lon, lat);
-                eprintln!(
-                    "FIT r={:.1} turn={:.1} mid={:.0?} len={:.0}",
-                    s.radius_m.unwrap(),
-                    s.turn_rad.to_degrees(),
-                    g,
-                    s.length_m
+                    syn.trace_piece.iter().filter(|&&p| p == a.piece).count(),
+                    crate::course::dist(near.0, a.mid),
+                    near.1,
+                    near.2,
+                    pieces.join(" ")
                 );
             }
             eprintln!("----");

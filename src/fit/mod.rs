@@ -563,7 +563,8 @@ fn point_at(w: &Work, s: f64) -> [f64; 2] {
 /// 1. a vertex *seeds* a turn when the heading change over a window of 1, 3 or 5
 ///    vertices centred on it exceeds `k` noise deviations of the window's end edges and
 ///    its own change has the same sign and at least a third of the window's mean;
-/// 2. consecutive seeds of one sign form a run, which grows over neighbours that turn
+/// 2. consecutive seeds of one sign form a run (unless the edge between them is a
+///    straight drawn as one long chord), which grows over neighbours that turn
 ///    the same way by at least a third of the run's typical vertex (the tangent points
 ///    and the shallow ends of transitions) and either by more than twice their own
 ///    noise or across an edge no longer than the run's own;
@@ -607,6 +608,21 @@ fn find_runs(
     let z: Vec<f64> = (0..m)
         .map(|i| if i == 0 || i + 1 == m { 0.0 } else { seed(i) })
         .collect();
+    // Edge `j` (from vertex j to j+1) is a straight drawn as one chord when it is much
+    // longer than the edges on both sides: inside one arc, spacing varies by 3× at most.
+    let straight_between = |j: usize| {
+        let before = if j >= 1 {
+            edge_len(j - 1)
+        } else {
+            f64::INFINITY
+        };
+        let after = if j + 2 < m {
+            edge_len(j + 1)
+        } else {
+            f64::INFINITY
+        };
+        edge_len(j) > 4.0 * before.min(after)
+    };
     let mut runs: Vec<Run> = Vec::new();
     let mut i = 1;
     while i + 1 < m {
@@ -616,7 +632,7 @@ fn find_runs(
         }
         let sign = z[i].signum();
         let mut j = i;
-        while j + 2 < m && z[j + 1].abs() > k && z[j + 1] * sign > 0.0 {
+        while j + 2 < m && z[j + 1].abs() > k && z[j + 1] * sign > 0.0 && !straight_between(j) {
             j += 1;
         }
         runs.push(Run {
@@ -642,7 +658,9 @@ fn find_runs(
         } else {
             edge_len(g - 1)
         };
+        let link_edge = if g < r.first { g } else { g - 1 };
         theta[g] * r.sign > 0.0
+            && !straight_between(link_edge)
             && theta[g].abs() >= typical(r) / 3.0
             && (theta[g].abs() > 2.0 * own_sd(g) || link <= 1.5 * max_inside(r))
     };
