@@ -472,8 +472,13 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
         // With many residual degrees of freedom an arc's own scatter is the better noise
         // estimate (a dense trace); with few, the lap's pooled noise is.
         let own_dof = (a.n_points + a.n_lines).saturating_sub(3);
+        let own = c.rms_m * (a.n_points as f64 / own_dof.max(1) as f64).sqrt();
         let scale = if own_dof >= 8 && c.rms_m.is_finite() {
-            (c.rms_m * (a.n_points as f64 / own_dof as f64).sqrt()).max(1e-3)
+            own.max(1e-3)
+        } else if own_dof >= 1 && own.is_finite() {
+            // An arc that fits worse than the lap's noise (a transition it does not
+            // model, a second radius) is less certain than the pooled noise says.
+            own.max(pooled)
         } else {
             pooled
         };
@@ -500,7 +505,7 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
     if w.length_m > cursor + 1e-9 || raw.is_empty() {
         raw.push(straight(cursor, w.length_m, lines[arcs.len()]));
     }
-    let mut segments = relabel(raw, &w);
+    let mut segments = relabel(merge_degenerate(raw, options), &w);
     for (i, s) in segments.iter_mut().enumerate() {
         s.index = i;
     }
@@ -510,6 +515,33 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
         segments,
         noise_m: pooled,
     }
+}
+
+/// An arc squeezed to almost nothing by its neighbours (under a metre, or turning less
+/// than half the minimum turn between its tangent points) is no turn: it becomes part
+/// of the straight, and neighbouring straights join.
+fn merge_degenerate(raw: Vec<Segment>, options: &FitOptions) -> Vec<Segment> {
+    let mut out: Vec<Segment> = Vec::with_capacity(raw.len());
+    for mut s in raw {
+        if s.kind == SegmentKind::Arc
+            && (s.length_m < 1.0 || s.turn_rad.abs() < 0.5 * options.min_turn_deg.to_radians())
+        {
+            s.kind = SegmentKind::Straight;
+            s.radius_m = None;
+            s.radius_se_m = None;
+            s.centre = None;
+        }
+        match out.last_mut() {
+            Some(prev) if prev.kind == SegmentKind::Straight && s.kind == SegmentKind::Straight => {
+                prev.end_m = s.end_m;
+                prev.length_m += s.length_m;
+                prev.turn_rad += s.turn_rad;
+                prev.rms_m = prev.rms_m.max(s.rms_m);
+            }
+            _ => out.push(s),
+        }
+    }
+    out
 }
 
 /// Moves segments from the working polyline's distances to the lap's, merging the two
@@ -693,7 +725,7 @@ fn find_runs(
                 .iter()
                 .chain(&theta[r.first..=r.last])
                 .sum();
-            if prev.sign == r.sign && gap <= 2 && short && gap_turn.abs() < 0.5 * both.abs() {
+            if prev.sign == r.sign && gap <= 2 && short && gap_turn.abs() < 0.5 * both.abs()             {
                 prev.last = r.last;
                 continue;
             }
