@@ -558,16 +558,41 @@ mod debug {
         let mut rng = Rng::new(1 ^ 0.5f64.to_bits());
         for _ in 0..12 {
             let syn = trace(random_pieces(&mut rng), 0.5, &mut rng);
-            let course = ingest(to_geojson(&syn).as_bytes(), TraceFormat::GeoJson, &IngestOptions::default()).unwrap();
-            let f = fit(&course, &FitOptions { noise_m: 0.5, ..FitOptions::default() });
-            let curve: Vec<[f64; 2]> = integrate(&syn.pieces).into_iter().filter(|s| s.curvature != 0.0).map(|s| s.p).collect();
+            let course = ingest(
+                to_geojson(&syn).as_bytes(),
+                TraceFormat::GeoJson,
+                &IngestOptions::default(),
+            )
+            .unwrap();
+            let f = fit(
+                &course,
+                &FitOptions {
+                    noise_m: 0.5,
+                    ..FitOptions::default()
+                },
+            );
+            let curve: Vec<[f64; 2]> = integrate(&syn.pieces)
+                .into_iter()
+                .filter(|s| s.curvature != 0.0)
+                .map(|s| s.p)
+                .collect();
             for s in f.segments.iter().filter(|s| s.kind == SegmentKind::Arc) {
                 let q = course.point_at(0.5 * (s.start_m + s.end_m));
                 let (lon, lat) = course.projection.inverse(q[0], q[1]);
                 let g = syn.projection.forward(lon, lat);
-                let d = curve.iter().map(|c| crate::course::dist(*c, g)).fold(f64::INFINITY, f64::min);
+                let d = curve
+                    .iter()
+                    .map(|c| crate::course::dist(*c, g))
+                    .fold(f64::INFINITY, f64::min);
                 if d >= 20.0 {
-                    eprintln!("PHANTOM r={:.1} turn={:.1} len={:.1} d={:.0} at {:.0?}", s.radius_m.unwrap(), s.turn_rad.to_degrees(), s.length_m, d, g);
+                    eprintln!(
+                        "PHANTOM r={:.1} turn={:.1} len={:.1} d={:.0} at {:.0?}",
+                        s.radius_m.unwrap(),
+                        s.turn_rad.to_degrees(),
+                        s.length_m,
+                        d,
+                        g
+                    );
                 }
             }
         }

@@ -313,6 +313,7 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
     struct ArcFit {
         circle: circle::Circle,
         run: Run,
+        run_index: usize,
         n_points: usize,
         n_lines: usize,
         s_in: f64,
@@ -328,6 +329,7 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
     for (k, run) in runs.iter().enumerate() {
         let range = orig_range(run.first, run.last);
         let mut pts: Vec<[f64; 2]> = w.pts[range.clone()].to_vec();
+        let mut lo_idx = *range.start();
         let oriented = |l: &Option<(Line, f64, usize)>| l.map(|(line, _, _)| orient(line, &pts));
         let entry = oriented(&lines[k]);
         let exit = oriented(&lines[k + 1]);
@@ -346,6 +348,7 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
             }
             if head >= tail {
                 pts.remove(0);
+                lo_idx += 1;
             } else {
                 pts.pop();
             }
@@ -387,9 +390,44 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
             None if last + 1 < w.pts.len() => 0.5 * (w.s[last] + w.s[last + 1]),
             None => w.length_m,
         };
+        // A compound turn (two radii, one direction) fits two circles far better than one.
+        if let Some((q, c1, c2)) = split_compound(&pts, entry, exit, &circle, sigma) {
+            let s_b = 0.5 * (w.s[lo_idx + q - 1] + w.s[lo_idx + q]);
+            let share = q as f64 / pts.len() as f64;
+            for (c, turn, a, b, n, l) in [
+                (
+                    c1,
+                    run.turn * share,
+                    s_in,
+                    s_b,
+                    q,
+                    usize::from(entry.is_some()),
+                ),
+                (
+                    c2,
+                    run.turn * (1.0 - share),
+                    s_b,
+                    s_out,
+                    pts.len() - q,
+                    usize::from(exit.is_some()),
+                ),
+            ] {
+                arcs.push(ArcFit {
+                    circle: c,
+                    run: Run { turn, ..*run },
+                    run_index: k,
+                    n_points: n,
+                    n_lines: l,
+                    s_in: a,
+                    s_out: b,
+                });
+            }
+            continue;
+        }
         arcs.push(ArcFit {
             circle,
             run: *run,
+            run_index: k,
             n_points: pts.len(),
             n_lines: tangents.len(),
             s_in,
@@ -455,9 +493,9 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
             }),
         }
     };
-    for (k, a) in arcs.iter().enumerate() {
+    for a in &arcs {
         if a.s_in > cursor + 1e-9 {
-            raw.push(straight(cursor, a.s_in, lines[k]));
+            raw.push(straight(cursor, a.s_in, lines[a.run_index]));
         }
         let c = &a.circle;
         let ang = |s: f64| {
@@ -503,7 +541,7 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
         cursor = a.s_out;
     }
     if w.length_m > cursor + 1e-9 || raw.is_empty() {
-        raw.push(straight(cursor, w.length_m, lines[arcs.len()]));
+        raw.push(straight(cursor, w.length_m, lines[runs.len()]));
     }
     let mut segments = relabel(merge_degenerate(raw, options), &w);
     for (i, s) in segments.iter_mut().enumerate() {
@@ -515,6 +553,42 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
         segments,
         noise_m: pooled,
     }
+}
+
+/// Splits a turn's points in two where two circles (each tangent to its own straight)
+/// explain them far better than one: residual sum of squares below a quarter of the
+/// single circle's, a single circle that misses by more than twice the noise, and radii
+/// that differ by more than 30 %. Returns the split index and the two circles.
+fn split_compound(
+    pts: &[[f64; 2]],
+    entry: Option<Line>,
+    exit: Option<Line>,
+    one: &circle::Circle,
+    sigma: f64,
+) -> Option<(usize, circle::Circle, circle::Circle)> {
+    let n = pts.len();
+    if n < 6 || !one.rms_m.is_finite() || one.rms_m < 2.0 * sigma {
+        return None;
+    }
+    let rss_one = one.rms_m.powi(2) * n as f64;
+    let fit_part = |p: &[[f64; 2]], line: Option<Line>| {
+        let lines: Vec<Line> = line.into_iter().collect();
+        let start = taubin(p).filter(|g| g.1 < 1e5)?;
+        fit_circle(p, &lines, start)
+    };
+    let mut best: Option<(f64, usize, circle::Circle, circle::Circle)> = None;
+    for q in 3..=n - 3 {
+        let (Some(c1), Some(c2)) = (fit_part(&pts[..q], entry), fit_part(&pts[q..], exit)) else {
+            continue;
+        };
+        let rss = c1.rms_m.powi(2) * q as f64 + c2.rms_m.powi(2) * (n - q) as f64;
+        if best.as_ref().is_none_or(|b| rss < b.0) {
+            best = Some((rss, q, c1, c2));
+        }
+    }
+    let (rss, q, c1, c2) = best?;
+    let ratio = c1.radius_m.max(c2.radius_m) / c1.radius_m.min(c2.radius_m);
+    (rss < 0.25 * rss_one && ratio > 1.3).then_some((q, c1, c2))
 }
 
 /// An arc squeezed to almost nothing by its neighbours (under a metre, or turning less
@@ -725,7 +799,7 @@ fn find_runs(
                 .iter()
                 .chain(&theta[r.first..=r.last])
                 .sum();
-            if prev.sign == r.sign && gap <= 2 && short && gap_turn.abs() < 0.5 * both.abs()             {
+            if prev.sign == r.sign && gap <= 2 && short && gap_turn.abs() < 0.5 * both.abs() {
                 prev.last = r.last;
                 continue;
             }
