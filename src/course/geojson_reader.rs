@@ -47,10 +47,19 @@ fn feature(out: &mut Vec<TraceLine>, kinds: &mut Vec<String>, f: &Feature) {
     let name = prop("name")
         .or_else(|| prop("Name"))
         .or_else(|| prop("id"))
-        .or(id);
+        .or(id.clone());
+    // `--feature` may use any of them.
+    let aliases: Vec<String> = [prop("name"), prop("Name"), prop("id"), id]
+        .into_iter()
+        .flatten()
+        .collect();
+    let before = out.len();
     match &f.geometry {
         Some(g) => push(out, kinds, name, &g.value),
         None => kinds.push("a feature without geometry".into()),
+    }
+    for l in &mut out[before..] {
+        l.aliases = aliases.clone();
     }
 }
 
@@ -71,6 +80,7 @@ fn push(
     match g {
         GeometryValue::LineString { coordinates } => out.push(TraceLine {
             name,
+            aliases: Vec::new(),
             points: pts(coordinates),
         }),
         GeometryValue::MultiLineString { coordinates } => {
@@ -81,7 +91,11 @@ fn push(
                 let skip = usize::from(points.last() == p.first() && !points.is_empty());
                 points.extend_from_slice(&p[skip..]);
             }
-            out.push(TraceLine { name, points });
+            out.push(TraceLine {
+                name,
+                aliases: Vec::new(),
+                points,
+            });
         }
         GeometryValue::GeometryCollection { geometries } => {
             for g in geometries {

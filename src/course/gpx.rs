@@ -27,6 +27,7 @@ pub fn read(bytes: &[u8]) -> Result<Vec<TraceLine>, CourseError> {
                     "trk" | "rte" => {
                         current = Some(TraceLine {
                             name: None,
+                            aliases: Vec::new(),
                             points: Vec::new(),
                         });
                         depth_of_owner = depth;

@@ -162,6 +162,7 @@ fn join_parts(p: Placemark) -> Vec<TraceLine> {
         .into_iter()
         .map(|points| TraceLine {
             name: p.name.clone(),
+            aliases: Vec::new(),
             points,
         })
         .collect();
@@ -171,6 +172,7 @@ fn join_parts(p: Placemark) -> Vec<TraceLine> {
     match chain(&lines) {
         Some(points) => vec![TraceLine {
             name: p.name,
+            aliases: Vec::new(),
             points,
         }],
         None => lines
@@ -178,6 +180,7 @@ fn join_parts(p: Placemark) -> Vec<TraceLine> {
             .enumerate()
             .map(|(i, l)| TraceLine {
                 name: l.name.map(|n| format!("{n} (part {})", i + 1)),
+                aliases: Vec::new(),
                 points: l.points,
             })
             .collect(),

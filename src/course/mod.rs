@@ -18,6 +18,8 @@ pub use project::Projection;
 pub struct TraceLine {
     /// The feature's or placemark's name (or `id`), if it has one.
     pub name: Option<String>,
+    /// Other names `--feature` may use for it (a GeoJSON feature's `Name`, `id`, ...).
+    pub aliases: Vec<String>,
     /// `(lon, lat)` in degrees, in file order.
     pub points: Vec<(f64, f64)>,
 }
@@ -182,6 +184,7 @@ fn pick(
             .enumerate()
             .filter(|(i, l)| {
                 l.name.as_deref() == Some(wanted)
+                    || l.aliases.iter().any(|a| a == wanted)
                     || wanted == i.to_string()
                     || wanted == format!("#{i}")
             })
@@ -451,6 +454,7 @@ mod tests {
     fn line(name: &str, pts: &[(f64, f64)]) -> TraceLine {
         TraceLine {
             name: Some(name.into()),
+            aliases: vec![],
             points: pts.to_vec(),
         }
     }

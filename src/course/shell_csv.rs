@@ -35,5 +35,9 @@ pub fn read(text: &str) -> Result<Vec<TraceLine>, CourseError> {
         };
         points.push((num(lon_i, "LongX")?, num(lat_i, "LatY")?));
     }
-    Ok(vec![TraceLine { name: None, points }])
+    Ok(vec![TraceLine {
+        name: None,
+        aliases: Vec::new(),
+        points,
+    }])
 }

@@ -447,9 +447,12 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
             arcs[k].s_in = mid;
         }
     }
+    // And they must follow one another along the lap.
+    let mut reached = 0.0f64;
     for a in &mut arcs {
-        a.s_in = a.s_in.clamp(0.0, w.length_m);
+        a.s_in = a.s_in.clamp(reached, w.length_m);
         a.s_out = a.s_out.clamp(a.s_in, w.length_m);
+        reached = a.s_out;
     }
 
     // Segments on the working polyline, then moved to the lap's own distance origin.
@@ -666,8 +669,8 @@ fn point_at(w: &Work, s: f64) -> [f64; 2] {
 /// change over a window of vertices only carries the noise of the window's two end
 /// edges. So:
 ///
-/// 1. a vertex *seeds* a turn when the heading change over a window of 1, 3 or 5
-///    vertices centred on it exceeds `k` noise deviations of the window's end edges and
+/// 1. a vertex *seeds* a turn when the heading change over some window of up to 13
+///    vertices around it exceeds `k` noise deviations of the window's end edges and
 ///    its own change has the same sign and at least a third of the window's mean;
 /// 2. consecutive seeds of one sign form a run (unless the edge between them is a
 ///    straight drawn as one long chord), which grows over neighbours that turn
@@ -687,33 +690,31 @@ fn find_runs(
     let m = theta.len();
     let k = options.threshold_sigmas;
     let sd_pair = |a: f64, b: f64| sigma * 2f64.sqrt() * (1.0 / (a * a) + 1.0 / (b * b)).sqrt();
-    // Window i-h..=i+h: entered by edge i-h-1, left by edge i+h.
-    let window_z = |i: usize, h: usize| -> Option<f64> {
-        if i < h + 1 || i + h + 1 >= m {
-            return None;
-        }
-        let sum: f64 = theta[i - h..=i + h].iter().sum();
-        // The centre must carry its share of the window's turning, or a quiet straight
-        // vertex next to a turn would seed on the turn's strength.
-        if theta[i] * sum <= 0.0 || theta[i].abs() < sum.abs() / (2 * h + 1) as f64 / 3.0 {
-            return None;
-        }
-        Some(sum / sd_pair(edge_len(i - h - 1), edge_len(i + h)))
-    };
-    let seed = |i: usize| -> f64 {
-        let mut best = 0.0f64;
-        for h in 0..3 {
-            if let Some(z) = window_z(i, h) {
-                if z.abs() > best.abs() {
-                    best = z;
+    // Every window a..=b of up to 2H+1 vertices, entered by edge a-1 and left by edge b:
+    // where its heading change is significant, the vertices inside that carry their
+    // share of it (same sign, at least a third of the window's mean) are seeds. A turn
+    // of many short-edged vertices between long straights is found by the window that
+    // spans it, whose end edges are the long, precise ones.
+    const H: usize = 6;
+    let mut z = vec![0.0f64; m];
+    for a in 1..m.saturating_sub(1) {
+        let mut sum = 0.0;
+        for b in a..(a + 2 * H + 1).min(m - 1) {
+            sum += theta[b];
+            let zab = sum / sd_pair(edge_len(a - 1), edge_len(b));
+            // Many overlapping windows are tested per vertex: wider ones need more.
+            let needed = if b - a < 3 { k } else { k + 1.0 };
+            if zab.abs() <= needed {
+                continue;
+            }
+            let share = sum.abs() / (b - a + 1) as f64 / 3.0;
+            for i in a..=b {
+                if theta[i] * sum > 0.0 && theta[i].abs() >= share && zab.abs() > z[i].abs() {
+                    z[i] = zab;
                 }
             }
         }
-        best
-    };
-    let z: Vec<f64> = (0..m)
-        .map(|i| if i == 0 || i + 1 == m { 0.0 } else { seed(i) })
-        .collect();
+    }
     // Edge `j` (from vertex j to j+1) is a straight drawn as one chord when it is much
     // longer than the edges on both sides: inside one arc, spacing varies by 3× at most.
     let straight_between = |j: usize| {

@@ -1,0 +1,419 @@
+//! Courses through the CLI and the library: every trace format, every KML variant,
+//! all 40 F1 circuits, venues, weights and their files.
+
+use crate::common::*;
+use ackertrack::course::{ingest, polyline_length, IngestOptions, TraceFormat};
+use ackertrack::fit::{fit, FitOptions, SegmentKind};
+use geographiclib_rs::{Geodesic, InverseGeodesic};
+use polars::prelude::*;
+use std::io::Write;
+
+const KML_DIR: &str = "tests/fixtures/kml-variants";
+
+#[test]
+fn every_kml_variant_loads_or_fails_clearly() {
+    let expect_ok = [
+        "mapbox-togeojson/gxtrack.kml",
+        "mapbox-togeojson/gxmultitrack.kml",
+        "mapbox-togeojson/multitrack.kml",
+        "mapbox-togeojson/non_gx_multitrack.kml",
+        "mapbox-togeojson/multigeometry.kml",
+    ];
+    let expect_err = [
+        ("georust-kml/sample.kml", "--feature"),
+        ("mapbox-togeojson/linestring.kml", "--feature"),
+        ("mapbox-togeojson/multigeometry_discrete.kml", "at least 3"),
+        ("mapbox-togeojson/nogeomplacemark.kml", "no line geometry"),
+        ("mapbox-togeojson/selfclosing.kml", "no line geometry"),
+    ];
+    for name in expect_ok {
+        let path = format!("{KML_DIR}/{name}");
+        let v = json(&["fit", &path]);
+        assert!(f(&v, "length_m") > 0.0, "{name}: {v}");
+    }
+    for (name, why) in expect_err {
+        let path = format!("{KML_DIR}/{name}");
+        let e = fails(&["fit", &path]);
+        assert!(
+            e.contains(name.rsplit('/').next().unwrap()) && e.contains(why),
+            "{name}: {e}"
+        );
+    }
+    // A placemark picked by name from the many in Google's samples.
+    let v = json(&[
+        "fit",
+        &format!("{KML_DIR}/georust-kml/sample.kml"),
+        "--feature",
+        "Absolute Extruded",
+    ]);
+    assert_eq!(v["closed"], false);
+}
+
+fn f1() -> Vec<(String, f64, Vec<(f64, f64)>)> {
+    let text =
+        std::fs::read_to_string(root().join("tests/fixtures/f1-circuits/f1-circuits.geojson"))
+            .unwrap();
+    let doc: serde_json::Value = serde_json::from_str(&text).unwrap();
+    doc["features"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| {
+            let coords = f["geometry"]["coordinates"].as_array().unwrap();
+            (
+                f["properties"]["id"].as_str().unwrap().to_string(),
+                f["properties"]["length"].as_f64().unwrap(),
+                coords
+                    .iter()
+                    .map(|c| (c[0].as_f64().unwrap(), c[1].as_f64().unwrap()))
+                    .collect(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn all_forty_f1_circuits_ingest_project_and_fit() {
+    let bytes =
+        std::fs::read(root().join("tests/fixtures/f1-circuits/f1-circuits.geojson")).unwrap();
+    let g = Geodesic::wgs84();
+    let circuits = f1();
+    assert_eq!(circuits.len(), 40);
+    for (id, official_m, lonlat) in circuits {
+        let opts = IngestOptions {
+            feature: Some(id.clone()),
+            reverse: false,
+        };
+        let course =
+            ingest(&bytes, TraceFormat::GeoJson, &opts).unwrap_or_else(|e| panic!("{id}: {e}"));
+        assert!(course.closed, "{id} is a lap");
+        // Projected length against the geodesic length of the same polyline: 0.01 %.
+        let mut geodesic = 0.0;
+        let mut pts = lonlat.clone();
+        if pts.first() != pts.last() {
+            pts.push(pts[0]);
+        }
+        for w in pts.windows(2) {
+            let d: f64 = g.inverse(w[0].1, w[0].0, w[1].1, w[1].0);
+            geodesic += d;
+        }
+        let projected = polyline_length(&course.points, course.closed);
+        assert!(
+            ((projected - geodesic) / geodesic).abs() < 1e-4,
+            "{id}: {projected} vs {geodesic}"
+        );
+        // The traces are within a few percent of the official lap lengths.
+        assert!(
+            ((projected - official_m) / official_m).abs() < 0.06,
+            "{id}: {projected} vs {official_m}"
+        );
+        let fitted = fit(&course, &FitOptions::default());
+        let total: f64 = fitted.segments.iter().map(|s| s.length_m).sum();
+        assert!(
+            (total - course.length_m).abs() < 1e-6,
+            "{id}: lengths add up"
+        );
+        let arcs = fitted
+            .segments
+            .iter()
+            .filter(|s| s.kind == SegmentKind::Arc)
+            .count();
+        assert!(arcs >= 4, "{id}: only {arcs} turns found");
+        for s in &fitted.segments {
+            assert!(
+                s.length_m >= 0.0 && s.start_m >= 0.0 && s.start_m < course.length_m,
+                "{id}: {s:?}"
+            );
+            if let Some(r) = s.radius_m {
+                assert!(r.is_finite() && r > 0.0, "{id}: {s:?}");
+            }
+        }
+    }
+}
+
+#[test]
+fn reversing_and_rotating_keep_the_radii() {
+    let bytes = std::fs::read(root().join("tracks/discovery-green/discovery-green.kml")).unwrap();
+    let fwd = ingest(&bytes, TraceFormat::Kml, &IngestOptions::default()).unwrap();
+    let rev = ingest(
+        &bytes,
+        TraceFormat::Kml,
+        &IngestOptions {
+            feature: None,
+            reverse: true,
+        },
+    )
+    .unwrap();
+    let radii = |c: &ackertrack::course::Course| {
+        let mut r: Vec<f64> = fit(c, &FitOptions::default())
+            .segments
+            .iter()
+            .filter_map(|s| s.radius_m)
+            .collect();
+        r.sort_by(f64::total_cmp);
+        r
+    };
+    let (a, b) = (radii(&fwd), radii(&rev));
+    assert_eq!(a.len(), 4);
+    for (x, y) in a.iter().zip(&b) {
+        assert!((x - y).abs() < 0.05, "{a:?} vs {b:?}");
+    }
+    // The reconstruction's corners, by construction: 15, 20, 50, 60 m.
+    for (x, want) in a.iter().zip([15.0, 20.0, 50.0, 60.0]) {
+        assert!((x - want).abs() < 0.1, "{a:?}");
+    }
+    // Rotated by 37° about the course and moved: the same radii.
+    let (s, c) = 37f64.to_radians().sin_cos();
+    let mut moved = fwd.clone();
+    for p in &mut moved.points {
+        *p = [c * p[0] - s * p[1] + 1234.0, s * p[0] + c * p[1] - 987.0];
+    }
+    let m = radii(&moved);
+    for (x, y) in a.iter().zip(&m) {
+        assert!((x - y).abs() < 1e-6);
+    }
+}
+
+#[test]
+fn gpx_kmz_and_shell_csv_read() {
+    let dir = scratch("formats");
+    // GPX: a track of two segments and a route, drawn round a 100 m square.
+    let pt = |lat: f64, lon: f64| format!("<trkpt lat=\"{lat}\" lon=\"{lon}\"/>");
+    let square: Vec<(f64, f64)> = (0..=40)
+        .map(|i| {
+            let t = i as f64 / 40.0 * std::f64::consts::TAU;
+            (45.0 + 0.001 * t.sin(), 7.0 + 0.0014 * t.cos())
+        })
+        .collect();
+    let (a, b) = square.split_at(20);
+    let gpx = format!(
+        "<?xml version=\"1.0\"?><gpx version=\"1.1\" xmlns=\"http://www.topografix.com/GPX/1/1\"><trk><name>Lap</name><trkseg>{}</trkseg><trkseg>{}</trkseg></trk></gpx>",
+        a.iter().map(|p| pt(p.0, p.1)).collect::<String>(),
+        b.iter().map(|p| pt(p.0, p.1)).collect::<String>()
+    );
+    let gpx_path = dir.join("lap.gpx");
+    std::fs::write(&gpx_path, &gpx).unwrap();
+    let v = json(&["fit", gpx_path.to_str().unwrap()]);
+    assert_eq!(v["closed"], true);
+    // KMZ: the Discovery Green KML zipped as Google Earth does (doc.kml).
+    let kml = std::fs::read(root().join("tracks/discovery-green/discovery-green.kml")).unwrap();
+    let kmz_path = dir.join("dg.kmz");
+    let mut zip = ::zip::ZipWriter::new(std::fs::File::create(&kmz_path).unwrap());
+    zip.start_file("doc.kml", ::zip::write::SimpleFileOptions::default())
+        .unwrap();
+    zip.write_all(&kml).unwrap();
+    zip.finish().unwrap();
+    let from_kmz = json(&["fit", kmz_path.to_str().unwrap()]);
+    let from_kml = json(&["fit", "discovery-green"]);
+    assert_eq!(from_kmz["segments"], from_kml["segments"]);
+    // Shell CSV: the bundled Silesia Ring lap.
+    let v = json(&["fit", "silesia-ring"]);
+    assert!((f(&v, "length_m") - 1319.6).abs() < 5.0, "{v}");
+    // A CSV without LongX/LatY is refused by name.
+    let bad = dir.join("bad.csv");
+    std::fs::write(&bad, "x,y\n1,2\n").unwrap();
+    let e = fails(&["fit", bad.to_str().unwrap()]);
+    assert!(e.contains("bad.csv") && e.contains("LongX"), "{e}");
+}
+
+#[test]
+fn coordinate_errors_name_the_point() {
+    let dir = scratch("coords");
+    let swapped = dir.join("swapped.geojson");
+    std::fs::write(
+        &swapped,
+        r#"{"type":"LineString","coordinates":[[50.5,118.1],[50.6,118.1],[50.6,118.2]]}"#,
+    )
+    .unwrap();
+    let e = fails(&["fit", swapped.to_str().unwrap()]);
+    assert!(
+        e.contains("swapped.geojson") && e.contains("point 1") && e.contains("swapped"),
+        "{e}"
+    );
+    let point = dir.join("point.geojson");
+    std::fs::write(&point, r#"{"type":"Point","coordinates":[1,2]}"#).unwrap();
+    let e = fails(&["fit", point.to_str().unwrap()]);
+    assert!(e.contains("no line") && e.contains("Point"), "{e}");
+    let broken = dir.join("broken.geojson");
+    std::fs::write(&broken, r#"{"type":"LineString","coordinates":[[1,2],"#).unwrap();
+    let e = fails(&["fit", broken.to_str().unwrap()]);
+    assert!(e.contains("broken.geojson") && e.contains("GeoJSON"), "{e}");
+}
+
+#[test]
+fn weights_files_feed_the_optimizer() {
+    let dir = scratch("weights");
+    let pq = dir.join("w.parquet");
+    let csv = dir.join("w.csv");
+    let v = json(&["weights", "discovery-green", "--out", pq.to_str().unwrap()]);
+    json(&["weights", "discovery-green", "--out", csv.to_str().unwrap()]);
+    let total: f64 = v["turns"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| f(t, "weight"))
+        .sum::<f64>()
+        + f(&v, "straight_weight");
+    assert!((total - 1.0).abs() < 1e-12);
+    let bins: f64 = v["bins"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|b| f(b, "weight"))
+        .sum::<f64>()
+        + f(&v, "straight_weight");
+    assert!((bins - 1.0).abs() < 1e-12);
+    let df = ParquetReader::new(std::fs::File::open(&pq).unwrap())
+        .finish()
+        .unwrap();
+    assert_eq!(df.height(), 5);
+    // The same optimum from the venue, its Parquet and its CSV.
+    let by_venue = json(&[
+        "optimize",
+        "--vehicle",
+        "psu-2010",
+        "--objective",
+        "track",
+        "--venue",
+        "discovery-green",
+    ]);
+    let by_pq = json(&[
+        "optimize",
+        "--vehicle",
+        "psu-2010",
+        "--objective",
+        "track",
+        "--weights",
+        pq.to_str().unwrap(),
+    ]);
+    let by_csv = json(&[
+        "optimize",
+        "--vehicle",
+        "psu-2010",
+        "--objective",
+        "track",
+        "--weights",
+        csv.to_str().unwrap(),
+    ]);
+    assert!((f(&by_venue, "value") - f(&by_pq, "value")).abs() < 1e-12);
+    assert!((f(&by_venue, "value") - f(&by_csv, "value")).abs() < 1e-9 * f(&by_venue, "value"));
+    let interval = by_venue["mpg_lost_interval"].as_array().unwrap();
+    let (lo, hi) = (interval[0].as_f64().unwrap(), interval[1].as_f64().unwrap());
+    assert!(
+        lo <= f(&by_venue, "mpg_lost") + 1e-9 && f(&by_venue, "mpg_lost") <= hi + 1e-9,
+        "{by_venue}"
+    );
+}
+
+#[test]
+fn fit_outputs_open_elsewhere() {
+    let dir = scratch("fitout");
+    let gj = dir.join("monza.geojson");
+    let pq = dir.join("monza.parquet");
+    let v = json(&["fit", "monza", "--out", gj.to_str().unwrap()]);
+    json(&["fit", "monza", "--out", pq.to_str().unwrap()]);
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&gj).unwrap()).unwrap();
+    let features = doc["features"].as_array().unwrap();
+    assert_eq!(features.len(), v["segments"].as_array().unwrap().len());
+    // The GeoJSON reads back as a course of its own (every segment is a line).
+    let back = ingest(
+        std::fs::read(&gj).unwrap().as_slice(),
+        TraceFormat::GeoJson,
+        &IngestOptions {
+            feature: Some("0".into()),
+            reverse: false,
+        },
+    );
+    assert!(
+        back.is_ok()
+            || matches!(
+                back,
+                Err(ackertrack::course::CourseError::TooFewPoints { .. })
+            )
+    );
+    assert!(features
+        .iter()
+        .all(|f| f["properties"]["stroke"].as_str().unwrap().starts_with('#')));
+    let df = ParquetReader::new(std::fs::File::open(&pq).unwrap())
+        .finish()
+        .unwrap();
+    assert_eq!(df.height(), features.len());
+    let lengths: f64 = df.column("length_m").unwrap().f64().unwrap().sum().unwrap();
+    assert!((lengths - f(&v, "length_m")).abs() < 1e-6);
+}
+
+#[test]
+fn venue_add_copies_refuses_to_overwrite_and_writes_nothing_on_bad_input() {
+    let tracks = scratch("venues");
+    let t = tracks.to_str().unwrap();
+    let trace = root().join("tests/fixtures/f1-circuits/f1-circuits.geojson");
+    let trace = trace.to_str().unwrap();
+    let v = json(&[
+        "venue",
+        "add",
+        "spa",
+        trace,
+        "--feature",
+        "be-1925",
+        "--source",
+        "test",
+        "--licence",
+        "MIT",
+        "--tracks-dir",
+        t,
+    ]);
+    assert!(f(&v, "length_m") > 6000.0);
+    let toml_text = std::fs::read_to_string(tracks.join("spa/venue.toml")).unwrap();
+    assert!(
+        toml_text.contains("feature = \"be-1925\"") && toml_text.contains("licence = \"MIT\""),
+        "{toml_text}"
+    );
+    assert!(tracks.join("spa/f1-circuits.geojson").is_file());
+    let e = fails(&[
+        "venue",
+        "add",
+        "spa",
+        trace,
+        "--feature",
+        "be-1925",
+        "--tracks-dir",
+        t,
+    ]);
+    assert!(e.contains("exists") && e.contains("--force"), "{e}");
+    json(&[
+        "venue",
+        "add",
+        "spa",
+        trace,
+        "--feature",
+        "it-1922",
+        "--force",
+        "--tracks-dir",
+        t,
+    ]);
+    let w = json(&["weights", "spa", "--tracks-dir", t]);
+    assert!(f(&w, "length_m") < 6000.0, "replaced by Monza");
+    // A trace that does not ingest leaves no venue behind.
+    let bad = tracks.join("bad.geojson");
+    std::fs::write(&bad, "{}").unwrap();
+    fails(&[
+        "venue",
+        "add",
+        "nothing",
+        bad.to_str().unwrap(),
+        "--tracks-dir",
+        t,
+    ]);
+    assert!(!tracks.join("nothing").exists());
+}
+
+#[test]
+fn synthetic_accuracy_holds_its_measured_floor() {
+    // The figures `fit-accuracy` prints, on a small fixed sample: a regression guard on
+    // the numbers reported for issue #3, not the goals (which are not all met).
+    let a = ackertrack::synthetic::accuracy(20, 0.5, 1);
+    assert!(a.recall >= 0.70, "{a:?}");
+    assert!(a.radius_err.0 <= 0.12, "{a:?}");
+    assert!(a.mileage_err_median <= 0.30, "{a:?}");
+}
