@@ -323,6 +323,53 @@ pub fn trace(pieces: Vec<Piece>, noise_m: f64, rng: &mut Rng) -> SyntheticCourse
     }
 }
 
+/// A dense trace of `n` vertices, one a metre, as a logger would record it: the course
+/// scaled (closure is scale-free) to `n` metres and sampled evenly, with `noise_m` of noise.
+pub fn dense_trace(pieces: &[Piece], n: usize, noise_m: f64, rng: &mut Rng) -> SyntheticCourse {
+    let length: f64 = pieces
+        .iter()
+        .map(|p| match *p {
+            Piece::Straight(l) | Piece::Transition(l, _, _) => l,
+            Piece::Arc(r, t) => r * t.abs(),
+        })
+        .sum();
+    let f = n as f64 / length;
+    let scaled: Vec<Piece> = pieces
+        .iter()
+        .map(|p| match *p {
+            Piece::Straight(l) => Piece::Straight(l * f),
+            Piece::Arc(r, t) => Piece::Arc(r * f, t),
+            Piece::Transition(l, a, b) => Piece::Transition(l * f, a / f, b / f),
+        })
+        .collect();
+    let samples = integrate(&scaled);
+    let every = ((samples.len() as f64 / n as f64).round() as usize).max(1);
+    let picked: Vec<&Sample> = samples.iter().step_by(every).take(n).collect();
+    let trace_xy: Vec<[f64; 2]> = picked
+        .iter()
+        .map(|s| {
+            [
+                s.p[0] + noise_m * rng.normal(),
+                s.p[1] + noise_m * rng.normal(),
+            ]
+        })
+        .collect();
+    let projection = Projection::centred_at(rng.range(-180.0, 180.0), rng.range(-60.0, 60.0));
+    let lonlat = trace_xy
+        .iter()
+        .map(|p| projection.inverse(p[0], p[1]))
+        .collect();
+    SyntheticCourse {
+        trace_piece: picked.iter().map(|s| s.piece).collect(),
+        pieces: scaled,
+        arcs: Vec::new(),
+        trace_xy,
+        lonlat,
+        projection,
+        true_rows: Vec::new(),
+    }
+}
+
 /// The trace as GeoJSON text.
 pub fn to_geojson(c: &SyntheticCourse) -> String {
     let coords: Vec<String> = c

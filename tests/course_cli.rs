@@ -49,7 +49,10 @@ fn every_kml_variant_loads_or_fails_clearly() {
     assert_eq!(v["closed"], false);
 }
 
-fn f1() -> Vec<(String, f64, Vec<(f64, f64)>)> {
+/// `(id, official length, lon/lat)` of each circuit.
+type Circuit = (String, f64, Vec<(f64, f64)>);
+
+fn f1() -> Vec<Circuit> {
     let text =
         std::fs::read_to_string(root().join("tests/fixtures/f1-circuits/f1-circuits.geojson"))
             .unwrap();

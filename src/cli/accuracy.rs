@@ -98,7 +98,7 @@ impl Render for AccuracyOut {
 }
 
 pub fn run(courses: usize, seed: u64, noise_m: &[f64]) -> Result<AccuracyOut> {
-    if courses == 0 || noise_m.iter().any(|n| !(*n > 0.0)) {
+    if courses == 0 || noise_m.iter().any(|n| n.is_nan() || *n <= 0.0) {
         bail!("--courses must be at least 1 and every --noise-m positive");
     }
     Ok(AccuracyOut {

@@ -758,7 +758,7 @@ fn fit_cmd(cli: &Cli, a: &FitArgs) -> Result<FitOut> {
 fn weights_cmd(cli: &Cli, a: &WeightsArgs) -> Result<WeightsOut> {
     let edges = match &a.bins {
         Some(b) => {
-            if b.len() < 2 || b.windows(2).any(|w| !(w[0] < w[1])) || b[0] < 0.0 {
+            if b.len() < 2 || b.windows(2).any(|w| w[0].is_nan() || w[0] >= w[1]) || b[0] < 0.0 {
                 bail!("--bins needs at least two increasing edges >= 0, for example 0,20,50,inf");
             }
             b.clone()

@@ -72,7 +72,7 @@ pub fn read(bytes: &[u8]) -> Result<Vec<TraceLine>, CourseError> {
             }
             Event::Empty(e) => {
                 // `<coordinates />` and friends: an element with nothing in it.
-                if e.local_name().as_ref().to_string() == "Placemark" {
+                if e.local_name().as_ref() == "Placemark" {
                     skipped += 1;
                 }
             }

@@ -254,10 +254,16 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
         let (a, b) = (kp(i), kp(i + 1));
         (b[1] - a[1]).atan2(b[0] - a[0])
     };
-    let mut theta = vec![0.0; m];
-    for i in 1..m - 1 {
-        theta[i] = wrap(head(i) - head(i - 1));
-    }
+    // Heading change at each kept vertex (none at the two ends).
+    let theta: Vec<f64> = (0..m)
+        .map(|i| {
+            if i == 0 || i + 1 == m {
+                0.0
+            } else {
+                wrap(head(i) - head(i - 1))
+            }
+        })
+        .collect();
     let edge_len = |i: usize| dist(kp(i), kp(i + 1));
     let runs = find_runs(&theta, &edge_len, sigma, options);
 
@@ -336,29 +342,24 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
         let tangents: Vec<Line> = entry.iter().chain(exit.iter()).copied().collect();
         let guess = initial_guess(&pts, run, &w, &keep);
         let mut circle = fit_circle(&pts, &tangents, guess);
-        // Drop edge vertices that belong to the straights, worst first, refitting each time.
-        while let Some(c) = circle {
-            if pts.len() <= 2 {
+        // Drop edge vertices that belong to the straights: every vertex at either end
+        // that sits more than 2.5σ off the circle, then refit, until none is left (a
+        // dense trace drops many at once, so this stays linear).
+        for _ in 0..8 {
+            let Some(c) = circle else { break };
+            let off = |p: &[f64; 2]| (dist(*p, c.centre) - c.radius_m).abs() > 2.5 * sigma;
+            let head = pts.iter().take_while(|p| off(p)).count();
+            let tail = pts.iter().rev().take_while(|p| off(p)).count();
+            if head + tail == 0 || pts.len() < head + tail + 3 {
                 break;
             }
-            let off = |p: [f64; 2]| (dist(p, c.centre) - c.radius_m).abs();
-            let (head, tail) = (off(pts[0]), off(*pts.last().expect("non-empty")));
-            if head.max(tail) <= 2.5 * sigma {
-                break;
-            }
-            if head >= tail {
-                pts.remove(0);
-                lo_idx += 1;
-            } else {
-                pts.pop();
-            }
+            pts.truncate(pts.len() - tail);
+            pts.drain(..head);
+            lo_idx += head;
             let refit = taubin(&pts)
                 .filter(|g| g.1 < 1e5)
                 .unwrap_or((c.centre, c.radius_m));
             circle = fit_circle(&pts, &tangents, refit).or(Some(c));
-            if circle == Some(c) {
-                break;
-            }
         }
         let circle = circle.unwrap_or(circle::Circle {
             centre: guess.0,
