@@ -160,10 +160,12 @@ pub fn sensitivity(
 pub const INTERVAL_SAMPLES: usize = 400;
 
 /// The 95 % interval of the mileage loss when each turn's radius is known only to its
-/// standard error (a traced map gives no more): radii drawn independently from
-/// `N(r, se²)` (floored at 0.5 m), the loss recomputed, and the 2.5th and 97.5th
-/// percentiles returned. Turns without a standard error keep their radius; draws the
-/// linkage cannot steer are left out. `None` when no draw can be evaluated.
+/// standard error (a traced map gives no more). Radii are drawn independently and
+/// log-normally, `r·exp(z·se/r)` with `z ~ N(0, 1)` — a radius error is a relative one,
+/// and a radius cannot turn negative — the loss is recomputed for each draw, and the
+/// 2.5th and 97.5th percentiles are returned. A draw tighter than the linkage can steer
+/// is taken at the tightest radius it can (the driver cannot turn tighter than lock).
+/// Turns without a standard error keep their radius. `None` when no draw can be evaluated.
 pub fn loss_interval(
     chassis: &Chassis,
     linkage: &Linkage,
@@ -173,12 +175,16 @@ pub fn loss_interval(
     seed: u64,
 ) -> Option<(f64, f64)> {
     let mut rng = crate::rng::Rng::new(seed);
+    let tightest = crate::linkage::radius_for_outside_m(chassis, linkage.lock_outside_rad()) + 1e-9;
     let mut losses: Vec<f64> = (0..INTERVAL_SAMPLES)
         .filter_map(|_| {
             let radii: Vec<f64> = weights
                 .turns()
                 .iter()
-                .map(|t| (t.radius_m + t.radius_se_m.unwrap_or(0.0) * rng.normal()).max(0.5))
+                .map(|t| {
+                    let rel = t.radius_se_m.unwrap_or(0.0) / t.radius_m;
+                    (t.radius_m * (rel * rng.normal()).exp()).max(tightest)
+                })
                 .collect();
             mileage_loss(chassis, linkage, &weights.with_radii(&radii), energy, model)
                 .ok()

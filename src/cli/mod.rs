@@ -68,6 +68,21 @@ enum Command {
     Venue(VenueCommand),
     /// Accuracy of the fitter on synthetic traced courses with known geometry.
     FitAccuracy(AccuracyArgs),
+    /// The main job: for every venue × vehicle, the mileage-optimal linkage and its loss.
+    Analyze(AnalyzeArgs),
+}
+
+#[derive(Args, Debug)]
+struct AnalyzeArgs {
+    /// Vehicles (names or paths); all of `data/vehicles/` when none is given.
+    #[arg(long)]
+    vehicle: Vec<String>,
+    /// Venues; all of `tracks/` when none is given.
+    #[arg(long)]
+    venue: Vec<String>,
+    /// Mileage model.
+    #[arg(long, value_enum, default_value_t = Model::Paper)]
+    model: Model,
 }
 
 #[derive(Subcommand, Debug)]
@@ -330,6 +345,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Fit(a) => render(&fit_cmd(&cli, a)?, cli.format)?,
         Command::Weights(a) => render(&weights_cmd(&cli, a)?, cli.format)?,
         Command::Venue(VenueCommand::Add(a)) => render(&venue_add(&cli, a)?, cli.format)?,
+        Command::Analyze(a) => render(&analyze(&cli, a)?, cli.format)?,
         Command::FitAccuracy(a) => render(
             &super::cli::accuracy::run(a.courses, a.seed, &a.noise_m)?,
             cli.format,
@@ -847,4 +863,97 @@ fn venue_add(cli: &Cli, a: &VenueAddArgs) -> Result<FitOut> {
     warn_course(&loaded);
     let f = fit(&loaded.course, &opts);
     Ok(fit_out(&loaded, &f))
+}
+
+fn analyze(cli: &Cli, a: &AnalyzeArgs) -> Result<AnalyzeOut> {
+    let vehicles = if a.vehicle.is_empty() {
+        let mut v: Vec<String> = std::fs::read_dir(cli.data_dir.join("vehicles"))
+            .with_context(|| {
+                format!(
+                    "{}: cannot list vehicles",
+                    cli.data_dir.join("vehicles").display()
+                )
+            })?
+            .flatten()
+            .filter_map(|e| {
+                e.file_name()
+                    .to_str()
+                    .and_then(|n| n.strip_suffix(".toml"))
+                    .map(str::to_string)
+            })
+            .collect();
+        v.sort();
+        v
+    } else {
+        a.vehicle.clone()
+    };
+    let venues = if a.venue.is_empty() {
+        ackertrack::pipeline::venue_names(&cli.tracks_dir)
+    } else {
+        a.venue.clone()
+    };
+    if venues.is_empty() {
+        bail!(
+            "{}: no venues (add one with `ackertrack venue add`)",
+            cli.tracks_dir.display()
+        );
+    }
+    let model: LossModel = a.model.into();
+    let mut rows = Vec::new();
+    for vname in &vehicles {
+        let v = vehicle(
+            cli,
+            &VehicleArg {
+                vehicle: vname.clone(),
+            },
+        )?;
+        let energy = v.energy();
+        for venue in &venues {
+            let (_, w, _) =
+                course_weights(cli, venue, &TraceArgs::none(), &FitOpts::default_opts())?;
+            let ch = v.chassis;
+            let objective = |l: &Linkage| {
+                mileage_loss(&ch, l, &w, &energy, model)
+                    .ok()
+                    .map(|m| m.mpg_lost)
+            };
+            let best = optimize(
+                &ch,
+                DesignSpace::for_chassis(&ch),
+                v.constraints(),
+                Precision::default(),
+                &objective,
+            )
+            .with_context(|| format!("optimizing {} for {venue}", v.name))?;
+            let l = best.linkage;
+            let loss = mileage_loss(&ch, &l, &w, &energy, model)?;
+            let current = v
+                .current_linkage
+                .and_then(|c| mileage_loss(&ch, &c, &w, &energy, model).ok())
+                .map(|m| m.mpg_lost);
+            rows.push(AnalyzeRow {
+                venue: venue.to_string(),
+                vehicle: v.name.clone(),
+                length_m: w.total_length_m(),
+                turns: w.turns().len(),
+                r3_m: l.r3_m(),
+                aa_deg: l.aa_rad().to_degrees(),
+                r2_m: l.r2_m(),
+                mpg_lost: loss.mpg_lost,
+                mpg_lost_pct: loss.mpg_lost_pct,
+                mpg_lost_interval: loss_interval(&ch, &l, &w, &energy, model, 1)
+                    .map(|(lo, hi)| [lo, hi]),
+                current_mpg_lost: current,
+                near_r3_m: [best.near.r3_m.0, best.near.r3_m.1],
+                near_aa_deg: [
+                    best.near.aa_rad.0.to_degrees(),
+                    best.near.aa_rad.1.to_degrees(),
+                ],
+            });
+        }
+    }
+    Ok(AnalyzeOut {
+        model: format!("{:?}", a.model).to_lowercase(),
+        rows,
+    })
 }

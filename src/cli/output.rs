@@ -463,3 +463,70 @@ impl Render for WeightsOut {
         )
     }
 }
+
+#[derive(Serialize)]
+pub struct AnalyzeRow {
+    pub venue: String,
+    pub vehicle: String,
+    pub length_m: f64,
+    pub turns: usize,
+    pub r3_m: f64,
+    pub aa_deg: f64,
+    pub r2_m: f64,
+    pub mpg_lost: f64,
+    pub mpg_lost_pct: f64,
+    pub mpg_lost_interval: Option<[f64; 2]>,
+    pub current_mpg_lost: Option<f64>,
+    pub near_r3_m: [f64; 2],
+    pub near_aa_deg: [f64; 2],
+}
+
+#[derive(Serialize)]
+pub struct AnalyzeOut {
+    pub model: String,
+    pub rows: Vec<AnalyzeRow>,
+}
+
+impl Render for AnalyzeOut {
+    fn summary(&self) -> Vec<(&'static str, String)> {
+        vec![("model", self.model.clone())]
+    }
+    fn rows(&self) -> (Vec<&'static str>, Vec<Vec<String>>) {
+        (
+            vec![
+                "venue",
+                "vehicle",
+                "length_m",
+                "turns",
+                "r3_m",
+                "aa_deg",
+                "r2_m",
+                "mpg_lost",
+                "mpg_lost_95pct",
+                "current_mpg_lost",
+                "near_r3_m",
+                "near_aa_deg",
+            ],
+            self.rows
+                .iter()
+                .map(|r| {
+                    vec![
+                        r.venue.clone(),
+                        r.vehicle.clone(),
+                        format!("{:.0}", r.length_m),
+                        r.turns.to_string(),
+                        format!("{:.4}", r.r3_m),
+                        format!("{:.3}", r.aa_deg),
+                        format!("{:.4}", r.r2_m),
+                        format!("{:.3}", r.mpg_lost),
+                        r.mpg_lost_interval
+                            .map_or("-".into(), |[a, b]| format!("{a:.3}..{b:.3}")),
+                        num(r.current_mpg_lost, 3),
+                        format!("{:.4}..{:.4}", r.near_r3_m[0], r.near_r3_m[1]),
+                        format!("{:.2}..{:.2}", r.near_aa_deg[0], r.near_aa_deg[1]),
+                    ]
+                })
+                .collect(),
+        )
+    }
+}

@@ -70,12 +70,8 @@ pub fn read(bytes: &[u8]) -> Result<Vec<TraceLine>, CourseError> {
                 stack.push(name);
                 text.clear();
             }
-            Event::Empty(e) => {
-                // `<coordinates />` and friends: an element with nothing in it.
-                if e.local_name().as_ref() == "Placemark" {
-                    skipped += 1;
-                }
-            }
+            // `<Placemark/>` and friends: an element with nothing in it.
+            Event::Empty(e) if e.local_name().as_ref() == "Placemark" => skipped += 1,
             Event::Text(t) => text.push_str(&t.xml10_content()),
             Event::CData(t) => text.push_str(&t.into_inner()),
             Event::GeneralRef(r) => {
