@@ -402,32 +402,35 @@ fn first_crossing(points: &[[f64; 2]], closed: bool) -> Option<(usize, usize)> {
             hi[k] = hi[k].max(p[k]);
         }
     }
+    // Cells a few edges wide hold a handful of edges each wherever the line runs, so the
+    // pairs tested grow with the number of edges, not its square.
+    let mut lengths: Vec<f64> = (0..edges).map(|e| dist(edge(e).0, edge(e).1)).collect();
+    lengths.sort_by(f64::total_cmp);
     let span = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(1.0);
-    let cells_per_side = ((edges as f64).sqrt().ceil() as usize).clamp(1, 2048);
-    let cell = span / cells_per_side as f64;
-    let key = |x: f64, y: f64| {
-        let i = (((x - lo[0]) / cell) as usize).min(cells_per_side - 1);
-        let j = (((y - lo[1]) / cell) as usize).min(cells_per_side - 1);
-        (i, j)
-    };
-    let mut grid: std::collections::HashMap<(usize, usize), Vec<usize>> =
-        std::collections::HashMap::new();
+    let cell = (4.0 * lengths[lengths.len() / 2])
+        .max(span / 65_536.0)
+        .max(1e-3);
+    let key = |x: f64, y: f64| (((x - lo[0]) / cell) as u32, ((y - lo[1]) / cell) as u32);
+    // (cell, edge) for every cell an edge's box touches, sorted so each cell's edges
+    // are adjacent: no per-cell allocation.
+    let mut entries: Vec<(u64, usize)> = Vec::with_capacity(edges + edges / 4);
     for e in 0..edges {
         let (a, b) = edge(e);
         let (i0, j0) = key(a[0].min(b[0]), a[1].min(b[1]));
         let (i1, j1) = key(a[0].max(b[0]), a[1].max(b[1]));
         for i in i0..=i1 {
             for j in j0..=j1 {
-                grid.entry((i, j)).or_default().push(e);
+                entries.push(((u64::from(i) << 32) | u64::from(j), e));
             }
         }
     }
+    entries.sort_unstable();
     let adjacent =
         |a: usize, b: usize| a.abs_diff(b) <= 1 || (closed && a.abs_diff(b) == edges - 1);
     let mut best: Option<(usize, usize)> = None;
-    for list in grid.values() {
-        for (k, &a) in list.iter().enumerate() {
-            for &b in &list[k + 1..] {
+    for group in entries.chunk_by(|x, y| x.0 == y.0) {
+        for (k, &(_, a)) in group.iter().enumerate() {
+            for &(_, b) in &group[k + 1..] {
                 if !adjacent(a, b) && segments_cross(edge(a), edge(b)) {
                     let pair = (a.min(b), a.max(b));
                     best = Some(best.map_or(pair, |q| q.min(pair)));

@@ -581,13 +581,26 @@ fn split_compound(
         fit_circle(p, &lines, start)
     };
     let mut best: Option<(f64, usize, circle::Circle, circle::Circle)> = None;
-    for q in 3..=n - 3 {
+    let try_split = |q: usize, best: &mut Option<(f64, usize, circle::Circle, circle::Circle)>| {
         let (Some(c1), Some(c2)) = (fit_part(&pts[..q], entry), fit_part(&pts[q..], exit)) else {
-            continue;
+            return;
         };
         let rss = c1.rms_m.powi(2) * q as f64 + c2.rms_m.powi(2) * (n - q) as f64;
         if best.as_ref().is_none_or(|b| rss < b.0) {
-            best = Some((rss, q, c1, c2));
+            *best = Some((rss, q, c1, c2));
+        }
+    };
+    // At most 16 split points on a coarse grid, then every point around the best one:
+    // a dense trace's turn of hundreds of points stays linear in its length.
+    let step = ((n - 5) / 16).max(1);
+    for q in (3..=n - 3).step_by(step) {
+        try_split(q, &mut best);
+    }
+    if step > 1 {
+        if let Some(q0) = best.as_ref().map(|b| b.1) {
+            for q in q0.saturating_sub(step).max(3)..=(q0 + step).min(n - 3) {
+                try_split(q, &mut best);
+            }
         }
     }
     let (rss, q, c1, c2) = best?;
