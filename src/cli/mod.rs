@@ -744,23 +744,28 @@ fn fit_out(loaded: &LoadedCourse, f: &FittedCourse) -> FitOut {
     }
 }
 
+/// The file's extension, lower-cased ("" for none).
+fn lower_extension(path: &std::path::Path) -> String {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase()
+}
+
+/// Writes `text` to `path` atomically.
+fn write_text(path: &std::path::Path, text: &str) -> Result<()> {
+    ackertrack::pipeline::write_atomic(path, |w| std::io::Write::write_all(w, text.as_bytes()))
+        .with_context(|| format!("{}: cannot write", path.display()))
+}
+
 fn fit_cmd(cli: &Cli, a: &FitArgs) -> Result<FitOut> {
     let (loaded, f) = fitted(cli, &a.course, &a.trace, &a.fit)?;
     if let Some(out) = &a.out {
-        let ext = out
-            .extension()
-            .and_then(|e| e.to_str())
-            .unwrap_or("")
-            .to_ascii_lowercase();
-        match ext.as_str() {
+        match lower_extension(out).as_str() {
             "parquet" => write_segments_parquet(out, &f.segments)?,
             "geojson" | "json" => write_fit_geojson(out, &loaded.course, &f)?,
             "csv" => {
-                let text = format::render(&fit_out(&loaded, &f), Format::Csv)?;
-                ackertrack::pipeline::write_atomic(out, |w| {
-                    std::io::Write::write_all(w, text.as_bytes())
-                })
-                .with_context(|| format!("{}: cannot write", out.display()))?;
+                write_text(out, &format::render(&fit_out(&loaded, &f), Format::Csv)?)?;
             }
             _ => bail!(
                 "{}: --out must end in .parquet, .csv or .geojson",
@@ -783,12 +788,7 @@ fn weights_cmd(cli: &Cli, a: &WeightsArgs) -> Result<WeightsOut> {
     };
     let (loaded, w, _) = course_weights(cli, &a.course, &a.trace, &a.fit)?;
     if let Some(out) = &a.out {
-        let ext = out
-            .extension()
-            .and_then(|e| e.to_str())
-            .unwrap_or("")
-            .to_ascii_lowercase();
-        match ext.as_str() {
+        match lower_extension(out).as_str() {
             "parquet" => write_weights_parquet(out, &w)?,
             "csv" => {
                 let mut text = String::from("radius_m,length_m,weight,radius_se_m\n");
@@ -806,10 +806,7 @@ fn weights_cmd(cli: &Cli, a: &WeightsArgs) -> Result<WeightsOut> {
                     w.straight_weight() * w.total_length_m(),
                     w.straight_weight()
                 );
-                ackertrack::pipeline::write_atomic(out, |f| {
-                    std::io::Write::write_all(f, text.as_bytes())
-                })
-                .with_context(|| format!("{}: cannot write", out.display()))?;
+                write_text(out, &text)?;
             }
             _ => bail!("{}: --out must end in .parquet or .csv", out.display()),
         }

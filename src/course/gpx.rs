@@ -14,12 +14,10 @@ pub fn read(bytes: &[u8]) -> Result<Vec<TraceLine>, CourseError> {
     let mut depth_of_owner = 0usize;
     let mut depth = 0usize;
     loop {
-        let event = reader.read_event_into(&mut buf).map_err(|e| {
-            CourseError::Parse(format!(
-                "not valid XML at byte {}: {e}",
-                reader.buffer_position()
-            ))
-        })?;
+        let position = reader.buffer_position();
+        let event = reader
+            .read_event_into(&mut buf)
+            .map_err(|e| super::xml_error(position, e))?;
         match event {
             Event::Start(e) => {
                 depth += 1;

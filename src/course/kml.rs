@@ -53,12 +53,10 @@ pub fn read(bytes: &[u8]) -> Result<Vec<TraceLine>, CourseError> {
     let mut out = Vec::new();
     let mut skipped = 0usize;
     loop {
-        let event = reader.read_event_into(&mut buf).map_err(|e| {
-            CourseError::Parse(format!(
-                "not valid XML at byte {}: {e}",
-                reader.buffer_position()
-            ))
-        })?;
+        let position = reader.buffer_position();
+        let event = reader
+            .read_event_into(&mut buf)
+            .map_err(|e| super::xml_error(position, e))?;
         match event {
             Event::Start(e) => {
                 let name = e.local_name().as_ref().to_string();

@@ -140,6 +140,11 @@ pub fn read_lines(bytes: &[u8], format: TraceFormat) -> Result<Vec<TraceLine>, C
     }
 }
 
+/// A quick-xml error at the reader's position, in the user's terms.
+fn xml_error(position: u64, e: quick_xml::Error) -> CourseError {
+    CourseError::Parse(format!("not valid XML at byte {position}: {e}"))
+}
+
 fn text(bytes: &[u8]) -> Result<&str, CourseError> {
     std::str::from_utf8(bytes).map_err(|e| CourseError::Parse(format!("not UTF-8 text: {e}")))
 }
