@@ -420,3 +420,26 @@ fn synthetic_accuracy_holds_its_measured_floor() {
     assert!(a.radius_err.0 <= 0.12, "{a:?}");
     assert!(a.mileage_err_median <= 0.30, "{a:?}");
 }
+
+#[test]
+fn the_main_job_covers_every_venue_and_vehicle() {
+    let v = json(&["analyze"]);
+    let rows = v["rows"].as_array().unwrap();
+    let venues = std::fs::read_dir(root().join("tracks"))
+        .unwrap()
+        .filter(|e| e.as_ref().unwrap().path().join("venue.toml").is_file())
+        .count();
+    let vehicles = std::fs::read_dir(root().join("data/vehicles"))
+        .unwrap()
+        .count();
+    assert_eq!(rows.len(), venues * vehicles, "{v}");
+    for r in rows {
+        let (r3, aa) = (f(r, "r3_m"), f(r, "aa_deg"));
+        assert!(r3 > 0.0 && r3 < 0.6255 && aa > 0.0 && aa < 90.0, "{r}");
+        // Eq. 3 holds for the reported design.
+        assert!((f(r, "r2_m") - (0.6255 - r3) / (2.0 * aa.to_radians().sin())).abs() < 1e-9);
+        assert!(f(r, "mpg_lost") >= 0.0);
+        let near = r["near_r3_m"].as_array().unwrap();
+        assert!(near[0].as_f64().unwrap() <= r3 + 1e-12 && r3 <= near[1].as_f64().unwrap() + 1e-12);
+    }
+}
