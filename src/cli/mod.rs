@@ -896,6 +896,13 @@ fn analyze(cli: &Cli, a: &AnalyzeArgs) -> Result<AnalyzeOut> {
         );
     }
     let model: LossModel = a.model.into();
+    // Each course is fitted once, whatever the number of vehicles.
+    let weights: Vec<Weights> = venues
+        .iter()
+        .map(|venue| {
+            Ok(course_weights(cli, venue, &TraceArgs::none(), &FitOpts::default_opts())?.1)
+        })
+        .collect::<Result<_>>()?;
     let mut rows = Vec::new();
     for vname in &vehicles {
         let v = vehicle(
@@ -905,28 +912,23 @@ fn analyze(cli: &Cli, a: &AnalyzeArgs) -> Result<AnalyzeOut> {
             },
         )?;
         let energy = v.energy();
-        for venue in &venues {
-            let (_, w, _) =
-                course_weights(cli, venue, &TraceArgs::none(), &FitOpts::default_opts())?;
+        for (venue, w) in venues.iter().zip(&weights) {
             let ch = v.chassis;
-            let objective = |l: &Linkage| {
-                mileage_loss(&ch, l, &w, &energy, model)
-                    .ok()
-                    .map(|m| m.mpg_lost)
-            };
+            let (objective, _) =
+                objective_fn(&v, ObjectiveKind::Mileage, Sweep::default(), Some(w), model);
             let best = optimize(
                 &ch,
                 DesignSpace::for_chassis(&ch),
                 v.constraints(),
                 Precision::default(),
-                &objective,
+                &*objective,
             )
             .with_context(|| format!("optimizing {} for {venue}", v.name))?;
             let l = best.linkage;
-            let loss = mileage_loss(&ch, &l, &w, &energy, model)?;
+            let loss = mileage_loss(&ch, &l, w, &energy, model)?;
             let current = v
                 .current_linkage
-                .and_then(|c| mileage_loss(&ch, &c, &w, &energy, model).ok())
+                .and_then(|c| mileage_loss(&ch, &c, w, &energy, model).ok())
                 .map(|m| m.mpg_lost);
             rows.push(AnalyzeRow {
                 venue: venue.to_string(),
@@ -938,7 +940,7 @@ fn analyze(cli: &Cli, a: &AnalyzeArgs) -> Result<AnalyzeOut> {
                 r2_m: l.r2_m(),
                 mpg_lost: loss.mpg_lost,
                 mpg_lost_pct: loss.mpg_lost_pct,
-                mpg_lost_interval: loss_interval(&ch, &l, &w, &energy, model, 1)
+                mpg_lost_interval: loss_interval(&ch, &l, w, &energy, model, 1)
                     .map(|(lo, hi)| [lo, hi]),
                 current_mpg_lost: current,
                 near_r3_m: [best.near.r3_m.0, best.near.r3_m.1],

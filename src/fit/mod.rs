@@ -1,22 +1,27 @@
 //! Fitting a course: straights and circular arcs, with each arc's radius, length and
 //! the uncertainty a traced map allows.
 //!
-//! 1. **Working polyline.** A dense trace (a logger's points every metre) is thinned so
-//!    that no edge is shorter than twice the trace noise; a hand trace is used as is.
-//! 2. **Turning.** At every vertex, the heading change. A vertex turns when its change
-//!    exceeds `k` standard deviations of what noise alone gives there,
-//!    `σθ = σ·√2·√(1/a² + 1/b²)` for neighbouring edges `a`, `b`.
-//! 3. **Turns.** Consecutive turning vertices of one sign form a turn (a gap of one or two
-//!    quiet vertices turning the same way inside it is bridged; a sign change starts a
-//!    new turn, so chicanes split). Turns whose total heading change is below
-//!    `min_turn_deg` are left in the straights. A closed lap is cut in the middle of its
-//!    longest edge, so a turn across the start/finish line stays one turn.
+//! 1. **Working polyline.** A hand trace is used as is (edges no shorter than twice the
+//!    noise). A dense trace — points a metre or so apart — estimates its own noise from
+//!    the scatter of its vertices about their neighbours' chords and is thinned to 5 m
+//!    edges (`working_noise`).
+//! 2. **Turns.** At every vertex, the heading change. Windows of up to 13 vertices whose
+//!    total change exceeds `k` noise deviations of their two end edges seed turns; runs
+//!    of seeds of one sign grow over neighbours that turn alike, bridge a vertex or two
+//!    that noise flipped, and never chain across a straight drawn as one long chord; a
+//!    sign change starts a new turn, so chicanes split (`find_runs`). Turns whose total
+//!    heading change is below `min_turn_deg` stay in the straights. A closed lap is cut
+//!    in the middle of its longest edge, so a turn across the start/finish line stays
+//!    one turn.
 //! 4. **Lines.** Each straight gets a total-least-squares line through its vertices.
 //! 5. **Arcs.** Each turn gets a geometric circle fit (Taubin start) through every
 //!    original vertex in its span, held tangent to the straights on either side
 //!    ([`circle::geometric`]). A vertex at the turn's edge that sits far off the circle
-//!    belongs to the straight and is dropped. The radius's standard error comes from the
-//!    fit's covariance and the pooled residual noise of the whole lap.
+//!    belongs to the straight and is dropped. A turn that two circles explain far better
+//!    than one is split into a compound turn (`split_compound`). The radius's standard
+//!    error comes from the fit's covariance, scaled by the arc's own scatter when it has
+//!    many residual degrees of freedom, else by the larger of that scatter and the lap's
+//!    pooled residual noise.
 //! 6. **Extents.** An arc runs between its tangent points on the neighbouring lines (or
 //!    the middle of the edge to a neighbouring arc); straights fill the rest, so the
 //!    segments' lengths add up to the course length exactly.
@@ -272,6 +277,11 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
     let orig_range = |a_kept: usize, b_kept: usize| keep[a_kept]..=keep[b_kept];
     let mut lines: Vec<Option<(Line, f64, usize)>> = Vec::with_capacity(runs.len() + 1);
     for k in 0..=runs.len() {
+        if w.closed && k == runs.len() && k > 0 {
+            // The straight across the cut of a closed lap was fitted whole at k = 0.
+            lines.push(lines[0]);
+            break;
+        }
         let lo = if k == 0 {
             0
         } else {
@@ -287,13 +297,9 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
         } else {
             Vec::new()
         };
-        if w.closed && !runs.is_empty() && (k == 0 || k == runs.len()) {
+        if w.closed && !runs.is_empty() && k == 0 {
             // The straight across the cut is one straight: fit it from both sides.
-            let (lo2, hi2) = if k == 0 {
-                (keep[runs[runs.len() - 1].last] + 1, w.pts.len() - 1)
-            } else {
-                (0, keep[runs[0].first].saturating_sub(1))
-            };
+            let (lo2, hi2) = (keep[runs[runs.len() - 1].last] + 1, w.pts.len() - 1);
             if lo2 <= hi2 {
                 pts.extend_from_slice(&w.pts[lo2..=hi2]);
             }
