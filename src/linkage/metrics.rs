@@ -244,9 +244,13 @@ mod tests {
                 let o = outside_for_radius_rad(&ch, r);
                 (ideal_inside_rad(&ch, o) - l.inside_rad(o).unwrap()).abs()
             };
-            // The trapezoid is exact to first order, so the error falls at least as 1/R².
+            // The trapezoid is exact to first order, so the error falls at least as 1/R²,
+            // down to the kernel's round-off: over a 200 × 200 grid of this box the error at
+            // R = 10⁷ m (pure round-off) never exceeds 1.3e-13 rad. Linkages whose second-order
+            // term nearly vanishes (r3 = 0.19 m, AA = 6.77°: 8e-13 rad at 1 km) reach it early.
+            const ROUND_OFF_RAD: f64 = 1e-12;
             let (e1, e2) = (err(1000.0), err(10_000.0));
-            prop_assert!(e2 <= e1 / 50.0 + 1e-15, "{e1} -> {e2}");
+            prop_assert!(e2 <= e1 / 50.0 + ROUND_OFF_RAD, "{e1} -> {e2}");
             prop_assert!(err(1e7) < 1e-9);
         }
     }
