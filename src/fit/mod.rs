@@ -814,7 +814,8 @@ fn find_runs(
                 .chain(r.first..r.last)
                 .map(edge_len)
                 .fold(0.0f64, f64::max);
-            let short = (prev.last..r.first).all(|e| edge_len(e) <= 1.5 * inside);
+            let short =
+                (prev.last..r.first).all(|e| edge_len(e) <= 1.5 * inside && !straight_between(e));
             let gap_turn: f64 = theta[prev.last + 1..r.first].iter().sum();
             let both: f64 = theta[prev.first..=prev.last]
                 .iter()
