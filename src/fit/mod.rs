@@ -195,8 +195,11 @@ fn wrap(a: f64) -> f64 {
 
 /// The noise to judge turns by, and the edge length to thin to.
 ///
-/// A hand trace (edges much longer than its noise) is taken at the user's noise and not
-/// thinned below twice that. A dense trace — a logger's or a survey's points a metre or
+/// A hand trace (edges much longer than its noise) is taken at the user's noise and
+/// thinned to edges of ten times that (at most 8 m) for finding turns: between closer
+/// vertices the heading change is mostly noise (at 0.5 m of noise and 3 m edges, ±15°),
+/// and such runs split one tight turn into several. The circles are still fitted
+/// to every vertex. A dense trace — a logger's or a survey's points a metre or
 /// so apart — says more about its own noise than the user can: each vertex's distance
 /// from the chord of its neighbours is noise plus a sagitta that is tiny at such
 /// spacing, so a robust spread of those distances (MAD, scaled for Gaussian noise and
@@ -207,7 +210,7 @@ fn working_noise(pts: &[[f64; 2]], user_sigma: f64) -> (f64, f64) {
     edges.sort_by(f64::total_cmp);
     let median_edge = edges[edges.len() / 2];
     if median_edge >= 4.0 * user_sigma || pts.len() < 20 {
-        return (user_sigma, 2.0 * user_sigma);
+        return (user_sigma, (10.0 * user_sigma).min(8.0));
     }
     let mut dev: Vec<f64> = pts
         .windows(3)
