@@ -808,26 +808,34 @@ fn find_runs(
             runs[idx].last += 1;
         }
     }
-    // Bridge vertices that noise flipped inside one turn.
+    // Bridge vertices that noise flipped inside one turn: up to two vertices between two
+    // runs of one sign, whether or not they formed a (short, opposite) run of their own.
+    let bridges = |prev: &Run, r: &Run| {
+        let gap = r.first.saturating_sub(prev.last + 1);
+        let inside = (prev.first..prev.last)
+            .chain(r.first..r.last)
+            .map(edge_len)
+            .fold(0.0f64, f64::max);
+        let short =
+            (prev.last..r.first).all(|e| edge_len(e) <= 1.5 * inside && !straight_between(e));
+        let gap_turn: f64 = theta[prev.last + 1..r.first].iter().sum();
+        let both: f64 = theta[prev.first..=prev.last]
+            .iter()
+            .chain(&theta[r.first..=r.last])
+            .sum();
+        prev.sign == r.sign && gap <= 2 && short && gap_turn.abs() < 0.5 * both.abs()
+    };
     let mut merged: Vec<Run> = Vec::new();
     for r in runs {
-        if let Some(prev) = merged.last_mut() {
-            let gap = r.first.saturating_sub(prev.last + 1);
-            let inside = (prev.first..prev.last)
-                .chain(r.first..r.last)
-                .map(edge_len)
-                .fold(0.0f64, f64::max);
-            let short =
-                (prev.last..r.first).all(|e| edge_len(e) <= 1.5 * inside && !straight_between(e));
-            let gap_turn: f64 = theta[prev.last + 1..r.first].iter().sum();
-            let both: f64 = theta[prev.first..=prev.last]
-                .iter()
-                .chain(&theta[r.first..=r.last])
-                .sum();
-            if prev.sign == r.sign && gap <= 2 && short && gap_turn.abs() < 0.5 * both.abs() {
-                prev.last = r.last;
-                continue;
-            }
+        let n = merged.len();
+        if n >= 1 && bridges(&merged[n - 1], &r) {
+            merged[n - 1].last = r.last;
+            continue;
+        }
+        if n >= 2 && merged[n - 1].sign != r.sign && bridges(&merged[n - 2], &r) {
+            merged.pop();
+            merged[n - 2].last = r.last;
+            continue;
         }
         merged.push(r);
     }
