@@ -15,6 +15,18 @@ pub struct Line {
     pub n: [f64; 2],
     /// Offset.
     pub d: f64,
+    /// Weight of the tangency residual against a traced vertex's: the inverse of the
+    /// line's offset variance where the circle touches it, in units of the vertex noise
+    /// (a line of `n` vertices, extrapolated a distance `u` from their centroid, has
+    /// variance `1/n + u²/Σt²`).
+    pub weight: f64,
+}
+
+impl Line {
+    /// The same line with its tangency weighted by `weight`.
+    pub fn weighted(self, weight: f64) -> Self {
+        Self { weight, ..self }
+    }
 }
 
 /// A fitted circle and its uncertainty.
@@ -96,7 +108,7 @@ pub fn geometric(points: &[[f64; 2]], lines: &[Line], start: ([f64; 2], f64)) ->
             .chain(
                 lines
                     .iter()
-                    .map(|l| (l.n[0] * p[0] + l.n[1] * p[1] - l.d - p[2]).powi(2)),
+                    .map(|l| l.weight * (l.n[0] * p[0] + l.n[1] * p[1] - l.d - p[2]).powi(2)),
             )
             .sum()
     };
@@ -120,9 +132,10 @@ pub fn geometric(points: &[[f64; 2]], lines: &[Line], start: ([f64; 2], f64)) ->
             add([-dx / d, -dy / d, -1.0], d - p[2]);
         }
         for l in lines {
+            let w = l.weight.sqrt();
             add(
-                [l.n[0], l.n[1], -1.0],
-                l.n[0] * p[0] + l.n[1] * p[1] - l.d - p[2],
+                [w * l.n[0], w * l.n[1], -w],
+                w * (l.n[0] * p[0] + l.n[1] * p[1] - l.d - p[2]),
             );
         }
         let mut improved = false;
@@ -243,10 +256,12 @@ mod tests {
             Line {
                 n: [-1.0, 0.0],
                 d: -20.0,
+                weight: 1.0,
             },
             Line {
                 n: [0.0, -1.0],
                 d: -20.0,
+                weight: 1.0,
             },
         ];
         let g = geometric(&pts, &lines, ([2.0, 1.0], 15.0)).unwrap();

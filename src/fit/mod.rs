@@ -1,14 +1,16 @@
 //! Fitting a course: straights and circular arcs, with each arc's radius, length and
 //! the uncertainty a traced map allows.
 //!
-//! 1. **Working polyline.** A hand trace is used as is (edges no shorter than twice the
-//!    noise). A dense trace — points a metre or so apart — estimates its own noise from
+//! 1. **Working polyline.** A hand trace is thinned for finding turns to edges of ten
+//!    times its noise (at most 8 m), where one vertex's heading change stops being mostly
+//!    noise; arcs are still fitted to every vertex. A dense trace — points a metre or so apart — estimates its own noise from
 //!    the scatter of its vertices about their neighbours' chords and is thinned to 5 m
 //!    edges (`working_noise`).
 //! 2. **Turns.** At every vertex, the heading change. Windows of up to 13 vertices whose
 //!    total change exceeds `k` noise deviations of their two end edges seed turns; runs
 //!    of seeds of one sign grow over neighbours that turn alike, bridge a vertex or two
-//!    that noise flipped, and never chain across a straight drawn as one long chord; a
+//!    that noise flipped (even when they formed a short opposite run that undoes less
+//!    than half the turn), and never chain or bridge across a straight drawn as one long chord; a
 //!    sign change starts a new turn, so chicanes split (`find_runs`). Turns whose total
 //!    heading change is below `min_turn_deg` stay in the straights. A closed lap is cut
 //!    in the middle of its longest edge, so a turn across the start/finish line stays
@@ -16,7 +18,9 @@
 //! 4. **Lines.** Each straight gets a total-least-squares line through its vertices.
 //! 5. **Arcs.** Each turn gets a geometric circle fit (Taubin start) through every
 //!    original vertex in its span, held tangent to the straights on either side
-//!    ([`circle::geometric`]). A vertex at the turn's edge that sits far off the circle
+//!    ([`circle::geometric`]), each tangency weighted by the inverse variance of its
+//!    line's offset where the arc meets it (a line of few vertices extrapolated far to
+//!    the turn is a weak constraint). A vertex at the turn's edge that sits far off the circle
 //!    belongs to the straight and is dropped. A turn that two circles explain far better
 //!    than one is split into a compound turn (`split_compound`). The radius's standard
 //!    error comes from the fit's covariance, scaled by the arc's own scatter when it has
@@ -278,7 +282,7 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
     // Straights between runs: kept-vertex ranges, then lines through every original
     // vertex between the turns.
     let orig_range = |a_kept: usize, b_kept: usize| keep[a_kept]..=keep[b_kept];
-    let mut lines: Vec<Option<(Line, f64, usize)>> = Vec::with_capacity(runs.len() + 1);
+    let mut lines: Vec<Option<StraightFit>> = Vec::with_capacity(runs.len() + 1);
     for k in 0..=runs.len() {
         if w.closed && k == runs.len() && k > 0 {
             // The straight across the cut of a closed lap was fitted whole at k = 0.
@@ -338,16 +342,18 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
     let mut sq = 0.0;
     let mut dof = 0usize;
     for l in lines.iter().flatten() {
-        sq += l.1;
-        dof += l.2.saturating_sub(2);
+        sq += l.rss;
+        dof += l.count.saturating_sub(2);
     }
     for (k, run) in runs.iter().enumerate() {
         let range = orig_range(run.first, run.last);
         let mut pts: Vec<[f64; 2]> = w.pts[range.clone()].to_vec();
         let mut lo_idx = *range.start();
-        let oriented = |l: &Option<(Line, f64, usize)>| l.map(|(line, _, _)| orient(line, &pts));
-        let entry = oriented(&lines[k]);
-        let exit = oriented(&lines[k + 1]);
+        let oriented = |l: &Option<StraightFit>, end: [f64; 2]| {
+            l.map(|f| orient(f.line, &pts).weighted(f.weight_at(end)))
+        };
+        let entry = oriented(&lines[k], pts[0]);
+        let exit = oriented(&lines[k + 1], pts[pts.len() - 1]);
         let tangents: Vec<Line> = entry.iter().chain(exit.iter()).copied().collect();
         let guess = initial_guess(&pts, run, &w, &keep);
         let mut circle = fit_circle(&pts, &tangents, guess);
@@ -480,7 +486,7 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
             .map(|k| wrap(w.heading(k) - w.heading(k - 1)))
             .sum()
     };
-    let straight = |from: f64, to: f64, line: Option<(Line, f64, usize)>| {
+    let straight = |from: f64, to: f64, line: Option<StraightFit>| {
         let turn = turn_between(from, to);
         Segment {
             index: 0,
@@ -498,8 +504,8 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
             start_m: from,
             end_m: to,
             rms_m: line.map_or(0.0, |l| {
-                if l.2 > 0 {
-                    (l.1 / l.2 as f64).sqrt()
+                if l.count > 0 {
+                    (l.rss / l.count as f64).sqrt()
                 } else {
                     0.0
                 }
@@ -847,8 +853,36 @@ fn find_runs(
     merged
 }
 
-/// Total-least-squares line through points: `(line, residual sum of squares, count)`.
-fn fit_line(pts: &[[f64; 2]]) -> Option<(Line, f64, usize)> {
+/// A straight's total-least-squares line and what its uncertainty needs.
+#[derive(Clone, Copy, Debug)]
+struct StraightFit {
+    line: Line,
+    /// Residual sum of squares, m².
+    rss: f64,
+    /// Vertices fitted.
+    count: usize,
+    centroid: [f64; 2],
+    /// Σ t² of the vertices along the line about their centroid, m².
+    stt: f64,
+}
+
+impl StraightFit {
+    /// Weight of a tangency to this line near `p` (see [`Line::weight`]).
+    fn weight_at(&self, p: [f64; 2]) -> f64 {
+        let n = self.line.n;
+        let u = (p[0] - self.centroid[0]) * n[1] - (p[1] - self.centroid[1]) * n[0];
+        let var = 1.0 / self.count as f64
+            + if self.stt > 0.0 {
+                u * u / self.stt
+            } else {
+                0.0
+            };
+        1.0 / var
+    }
+}
+
+/// Total-least-squares line through points.
+fn fit_line(pts: &[[f64; 2]]) -> Option<StraightFit> {
     if pts.len() < 2 {
         return None;
     }
@@ -866,15 +900,24 @@ fn fit_line(pts: &[[f64; 2]]) -> Option<(Line, f64, usize)> {
     let angle = 0.5 * (2.0 * sxy).atan2(sxx - syy);
     let nrm = [-angle.sin(), angle.cos()];
     let d = nrm[0] * mx + nrm[1] * my;
-    let rss: f64 = pts
-        .iter()
-        .map(|p| (nrm[0] * p[0] + nrm[1] * p[1] - d).powi(2))
-        .sum();
-    Some((Line { n: nrm, d }, rss, pts.len()))
+    let (mut rss, mut stt) = (0.0, 0.0);
+    for p in pts {
+        rss += (nrm[0] * p[0] + nrm[1] * p[1] - d).powi(2);
+        stt += ((p[0] - mx) * nrm[1] - (p[1] - my) * nrm[0]).powi(2);
+    }
+    Some(StraightFit {
+        line: Line {
+            n: nrm,
+            d,
+            weight: 1.0,
+        },
+        rss,
+        count: pts.len(),
+        centroid: [mx, my],
+        stt,
+    })
 }
 
-/// Orients a line's normal towards the turn's centre: the turn's points lie on the
-/// centre's side of both tangent lines.
 fn orient(line: Line, turn_points: &[[f64; 2]]) -> Line {
     let mean = |k: usize| turn_points.iter().map(|p| p[k]).sum::<f64>() / turn_points.len() as f64;
     let side = line.n[0] * mean(0) + line.n[1] * mean(1) - line.d;
@@ -884,6 +927,7 @@ fn orient(line: Line, turn_points: &[[f64; 2]]) -> Line {
         Line {
             n: [-line.n[0], -line.n[1]],
             d: -line.d,
+            ..line
         }
     }
 }
