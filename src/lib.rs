@@ -4,7 +4,8 @@
 //! ultra-high-mileage vehicles, after "Optimization of Steering Geometry for
 //! Ultra-High-Mileage Vehicles" (equation numbers in the docs refer to it).
 //!
-//! The core — [`linkage`], [`tire`], [`mileage`], [`weights`], [`vehicle`] — is pure:
+//! The core — [`course`], [`fit`], [`linkage`], [`tire`], [`mileage`], [`weights`],
+//! [`vehicle`], [`design`] — is pure:
 //! values in, values out. [`pipeline`] is the only module that touches the disk.
 //!
 //! ```
@@ -21,6 +22,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod course;
+pub mod design;
 pub mod fit;
 pub mod linkage;
 pub mod mileage;

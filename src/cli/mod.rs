@@ -4,14 +4,17 @@
 pub mod accuracy;
 mod format;
 mod output;
+mod pipelines;
 
 use ackertrack::course::TraceFormat;
+use ackertrack::design;
 use ackertrack::fit::{fit, FitOptions, FittedCourse};
 use ackertrack::linkage::{
-    self, area_total, linspace, optimize, radius_for_outside_m, surface, valley_fit, DesignSpace,
+    area_total, linspace, optimize, radius_for_outside_m, surface, valley_fit, DesignSpace,
     Linkage, Objective, Precision, Sweep,
 };
 use ackertrack::mileage::{loss_interval, mileage_loss, sensitivity, LossModel};
+use ackertrack::pipeline::spec::single_venue_pipeline;
 use ackertrack::pipeline::{
     add_venue, load_course, load_vehicle, load_weights, write_fit_geojson, write_segments_parquet,
     write_surface_parquet, write_weights_parquet, LoadedCourse, NewVenue, TraceOptions,
@@ -40,11 +43,36 @@ pub struct Cli {
         default_value = "tracks"
     )]
     tracks_dir: PathBuf,
+    /// Folder holding the pipeline files [env: ACKERTRACK_PIPELINES]
+    #[arg(
+        long,
+        global = true,
+        env = "ACKERTRACK_PIPELINES",
+        default_value = "pipelines"
+    )]
+    pipelines_dir: PathBuf,
+    /// The stage cache; `DATA_DIR/cache` by default [env: ACKERTRACK_CACHE]
+    #[arg(long, global = true, env = "ACKERTRACK_CACHE")]
+    cache_dir: Option<PathBuf>,
     /// Output format.
     #[arg(long, global = true, value_enum, default_value_t = Format::Table)]
     format: Format,
     #[command(subcommand)]
     command: Command,
+}
+
+impl Cli {
+    fn dirs(&self) -> pipelines::Dirs<'_> {
+        pipelines::Dirs {
+            data: &self.data_dir,
+            tracks: &self.tracks_dir,
+            pipelines: &self.pipelines_dir,
+            cache: self
+                .cache_dir
+                .clone()
+                .unwrap_or_else(|| self.data_dir.join("cache")),
+        }
+    }
 }
 
 #[derive(Subcommand, Debug)]
@@ -68,21 +96,42 @@ enum Command {
     Venue(VenueCommand),
     /// Accuracy of the fitter on synthetic traced courses with known geometry.
     FitAccuracy(AccuracyArgs),
-    /// The main job: for every venue × vehicle, the mileage-optimal linkage and its loss.
-    Analyze(AnalyzeArgs),
+    /// Run pipelines (the main job): every stage through the cache, then the summary.
+    Run(RunArgs),
+    /// Inspect, verify or clean the stage cache.
+    #[command(subcommand)]
+    Cache(CacheCommand),
+    /// Which stages of a pipeline the next run would compute, and why.
+    Explain(ExplainArgs),
 }
 
 #[derive(Args, Debug)]
-struct AnalyzeArgs {
-    /// Vehicles (names or paths); all of `data/vehicles/` when none is given.
+struct RunArgs {
+    /// Pipelines: names under `pipelines/` or paths; all of `pipelines/` when none is given.
+    pipelines: Vec<String>,
+    /// Recompute every stage, whatever the cache holds.
     #[arg(long)]
-    vehicle: Vec<String>,
-    /// Venues; all of `tracks/` when none is given.
-    #[arg(long)]
-    venue: Vec<String>,
-    /// Mileage model.
-    #[arg(long, value_enum, default_value_t = Model::Paper)]
-    model: Model,
+    force: bool,
+}
+
+#[derive(Subcommand, Debug)]
+enum CacheCommand {
+    /// Entries per stage and their size; unfinished files.
+    Status,
+    /// Check every entry against its manifest (size, BLAKE3, key); fails if any is corrupt.
+    Verify,
+    /// Remove temp files, unfinished and corrupt entries, and entries no pipeline uses.
+    Clean {
+        /// Remove every entry.
+        #[arg(long)]
+        all: bool,
+    },
+}
+
+#[derive(Args, Debug)]
+struct ExplainArgs {
+    /// The pipeline: a name under `pipelines/` or a path.
+    pipeline: String,
 }
 
 #[derive(Subcommand, Debug)]
@@ -345,7 +394,32 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Fit(a) => render(&fit_cmd(&cli, a)?, cli.format)?,
         Command::Weights(a) => render(&weights_cmd(&cli, a)?, cli.format)?,
         Command::Venue(VenueCommand::Add(a)) => render(&venue_add(&cli, a)?, cli.format)?,
-        Command::Analyze(a) => render(&analyze(&cli, a)?, cli.format)?,
+        Command::Run(a) => render(
+            &pipelines::run(&cli.dirs(), &a.pipelines, a.force)?,
+            cli.format,
+        )?,
+        Command::Explain(a) => render(
+            &pipelines::explain_cmd(&cli.dirs(), &a.pipeline)?,
+            cli.format,
+        )?,
+        Command::Cache(c) => {
+            let (action, all) = match c {
+                CacheCommand::Status => ("status", false),
+                CacheCommand::Verify => ("verify", false),
+                CacheCommand::Clean { all } => ("clean", *all),
+            };
+            let out = pipelines::cache_cmd(&cli.dirs(), action, all)?;
+            let text = render(&out, cli.format)?;
+            if action == "verify" && !out.corrupt.is_empty() {
+                print!("{text}");
+                bail!(
+                    "{}: {} corrupt cache entries",
+                    out.cache_dir,
+                    out.corrupt.len()
+                );
+            }
+            text
+        }
         Command::FitAccuracy(a) => render(
             &super::cli::accuracy::run(a.courses, a.seed, &a.noise_m)?,
             cli.format,
@@ -439,31 +513,21 @@ fn objective_fn<'a>(
     sweep: Sweep,
     weights: Option<&'a Weights>,
     model: LossModel,
-) -> (Box<Objective<'a>>, fn(f64) -> f64) {
-    let ch = v.chassis;
-    let energy = v.energy();
-    match (kind, weights) {
-        (ObjectiveKind::Track, Some(w)) => (
-            Box::new(move |l: &Linkage| {
-                linkage::track_error_total(&ch, l, w)
-                    .ok()
-                    .map(|t| t.e_total_rad)
-            }),
-            f64::to_degrees,
-        ),
-        (ObjectiveKind::Mileage, Some(w)) => (
-            Box::new(move |l: &Linkage| {
-                mileage_loss(&ch, l, w, &energy, model)
-                    .ok()
-                    .map(|m| m.mpg_lost)
-            }),
-            |x| x,
-        ),
-        // Area, or a weighted objective without weights (rejected earlier by `weights_of`).
-        _ => (
-            Box::new(move |l: &Linkage| area_total(&ch, l, &sweep)),
-            f64::to_degrees,
-        ),
+) -> (Box<Objective<'a>>, impl Fn(f64) -> f64 + Copy) {
+    let kind: design::ObjectiveKind = kind.into();
+    (
+        design::objective(v, kind, sweep, weights, model),
+        move |x| kind.to_edge(x),
+    )
+}
+
+impl From<ObjectiveKind> for design::ObjectiveKind {
+    fn from(k: ObjectiveKind) -> Self {
+        match k {
+            ObjectiveKind::Area => Self::Area,
+            ObjectiveKind::Track => Self::Track,
+            ObjectiveKind::Mileage => Self::Mileage,
+        }
     }
 }
 
@@ -839,6 +903,25 @@ fn weights_cmd(cli: &Cli, a: &WeightsArgs) -> Result<WeightsOut> {
     })
 }
 
+/// The first vehicle under `data/vehicles/`, by name.
+fn first_vehicle(data_dir: &std::path::Path) -> Result<String> {
+    let dir = data_dir.join("vehicles");
+    let mut v: Vec<String> = std::fs::read_dir(&dir)
+        .with_context(|| format!("{}: cannot list vehicles", dir.display()))?
+        .flatten()
+        .filter_map(|e| {
+            e.file_name()
+                .to_str()
+                .and_then(|n| n.strip_suffix(".toml"))
+                .map(str::to_string)
+        })
+        .collect();
+    v.sort();
+    v.into_iter()
+        .next()
+        .with_context(|| format!("{}: no vehicle files", dir.display()))
+}
+
 fn venue_add(cli: &Cli, a: &VenueAddArgs) -> Result<FitOut> {
     let new = NewVenue {
         name: &a.name,
@@ -849,8 +932,24 @@ fn venue_add(cli: &Cli, a: &VenueAddArgs) -> Result<FitOut> {
         force: a.force,
     };
     let opts = a.fit.options()?;
+    let pipeline = cli.pipelines_dir.join(format!("{}.toml", a.name));
+    if pipeline.exists() && !a.force {
+        bail!(
+            "{}: a pipeline of that name exists (--force replaces it)",
+            pipeline.display()
+        );
+    }
+    let vehicle = first_vehicle(&cli.data_dir)?;
     let (dir, course) = add_venue(&cli.tracks_dir, &new)?;
-    eprintln!("added venue {} in {}", a.name, dir.display());
+    std::fs::create_dir_all(&cli.pipelines_dir)
+        .with_context(|| format!("{}: cannot create", cli.pipelines_dir.display()))?;
+    write_text(&pipeline, &single_venue_pipeline(&a.name, &vehicle))?;
+    eprintln!(
+        "added venue {} in {} and its pipeline {}",
+        a.name,
+        dir.display(),
+        pipeline.display()
+    );
     let loaded = LoadedCourse {
         label: a.name.clone(),
         trace_path: a.trace.clone(),
@@ -860,99 +959,4 @@ fn venue_add(cli: &Cli, a: &VenueAddArgs) -> Result<FitOut> {
     warn_course(&loaded);
     let f = fit(&loaded.course, &opts);
     Ok(fit_out(&loaded, &f))
-}
-
-fn analyze(cli: &Cli, a: &AnalyzeArgs) -> Result<AnalyzeOut> {
-    let vehicles = if a.vehicle.is_empty() {
-        let mut v: Vec<String> = std::fs::read_dir(cli.data_dir.join("vehicles"))
-            .with_context(|| {
-                format!(
-                    "{}: cannot list vehicles",
-                    cli.data_dir.join("vehicles").display()
-                )
-            })?
-            .flatten()
-            .filter_map(|e| {
-                e.file_name()
-                    .to_str()
-                    .and_then(|n| n.strip_suffix(".toml"))
-                    .map(str::to_string)
-            })
-            .collect();
-        v.sort();
-        v
-    } else {
-        a.vehicle.clone()
-    };
-    let venues = if a.venue.is_empty() {
-        ackertrack::pipeline::venue_names(&cli.tracks_dir)
-    } else {
-        a.venue.clone()
-    };
-    if venues.is_empty() {
-        bail!(
-            "{}: no venues (add one with `ackertrack venue add`)",
-            cli.tracks_dir.display()
-        );
-    }
-    let model: LossModel = a.model.into();
-    // Each course is fitted once, whatever the number of vehicles.
-    let weights: Vec<Weights> = venues
-        .iter()
-        .map(|venue| {
-            Ok(course_weights(cli, venue, &TraceArgs::none(), &FitOpts::default_opts())?.1)
-        })
-        .collect::<Result<_>>()?;
-    let mut rows = Vec::new();
-    for vname in &vehicles {
-        let v = vehicle(
-            cli,
-            &VehicleArg {
-                vehicle: vname.clone(),
-            },
-        )?;
-        let energy = v.energy();
-        for (venue, w) in venues.iter().zip(&weights) {
-            let ch = v.chassis;
-            let (objective, _) =
-                objective_fn(&v, ObjectiveKind::Mileage, Sweep::default(), Some(w), model);
-            let best = optimize(
-                &ch,
-                DesignSpace::for_chassis(&ch),
-                v.constraints(),
-                Precision::default(),
-                &*objective,
-            )
-            .with_context(|| format!("optimizing {} for {venue}", v.name))?;
-            let l = best.linkage;
-            let loss = mileage_loss(&ch, &l, w, &energy, model)?;
-            let current = v
-                .current_linkage
-                .and_then(|c| mileage_loss(&ch, &c, w, &energy, model).ok())
-                .map(|m| m.mpg_lost);
-            rows.push(AnalyzeRow {
-                venue: venue.to_string(),
-                vehicle: v.name.clone(),
-                length_m: w.total_length_m(),
-                turns: w.turns().len(),
-                r3_m: l.r3_m(),
-                aa_deg: l.aa_rad().to_degrees(),
-                r2_m: l.r2_m(),
-                mpg_lost: loss.mpg_lost,
-                mpg_lost_pct: loss.mpg_lost_pct,
-                mpg_lost_interval: loss_interval(&ch, &l, w, &energy, model, 1)
-                    .map(|(lo, hi)| [lo, hi]),
-                current_mpg_lost: current,
-                near_r3_m: [best.near.r3_m.0, best.near.r3_m.1],
-                near_aa_deg: [
-                    best.near.aa_rad.0.to_degrees(),
-                    best.near.aa_rad.1.to_degrees(),
-                ],
-            });
-        }
-    }
-    Ok(AnalyzeOut {
-        model: format!("{:?}", a.model).to_lowercase(),
-        rows,
-    })
 }

@@ -13,6 +13,7 @@ const F_WGS84: f64 = 1.0 / 298.257_223_563;
 /// Transverse Mercator about `(lon0, lat0)`; `x` east and `y` north, metres.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Projection {
+    origin_deg: (f64, f64),
     lon0_rad: f64,
     y0: f64,
     a_rect: f64,
@@ -23,6 +24,11 @@ pub struct Projection {
 }
 
 impl Projection {
+    /// The `(lon, lat)` the projection is centred at, degrees.
+    pub fn origin_deg(&self) -> (f64, f64) {
+        self.origin_deg
+    }
+
     /// The projection centred at `lon0_deg`, `lat0_deg`.
     pub fn centred_at(lon0_deg: f64, lat0_deg: f64) -> Self {
         let f = F_WGS84;
@@ -48,6 +54,7 @@ impl Projection {
             4279.0 * n4 / 630.0,
         ];
         let mut p = Self {
+            origin_deg: (lon0_deg, lat0_deg),
             lon0_rad: lon0_deg.to_radians(),
             y0: 0.0,
             a_rect,

@@ -2,9 +2,13 @@
 //! results atomically, and the Parquet store. The core modules never see a path.
 
 mod atomic;
+pub mod cache;
 mod geojson_out;
 mod inputs;
-mod parquet;
+pub mod parquet;
+pub mod run;
+pub mod spec;
+pub mod stages;
 mod venue;
 
 pub use atomic::write_atomic;

@@ -8,7 +8,208 @@
 use super::inputs::InputError;
 use crate::linkage::Surface;
 use polars::prelude::*;
+use std::io::Cursor;
 use std::path::Path;
+
+/// One column of a [`Table`].
+#[derive(Clone, Debug, PartialEq)]
+pub enum ColumnData {
+    /// Float64, no nulls.
+    F64(Vec<f64>),
+    /// Float64 with nulls.
+    OptF64(Vec<Option<f64>>),
+    /// UInt32.
+    U32(Vec<u32>),
+    /// String (UTF-8).
+    Str(Vec<String>),
+    /// Boolean.
+    Bool(Vec<bool>),
+}
+
+impl ColumnData {
+    fn len(&self) -> usize {
+        match self {
+            Self::F64(v) => v.len(),
+            Self::OptF64(v) => v.len(),
+            Self::U32(v) => v.len(),
+            Self::Str(v) => v.len(),
+            Self::Bool(v) => v.len(),
+        }
+    }
+}
+
+/// A stage's output as it goes to and from Parquet: named columns of equal length
+/// and string key–value metadata (the cache key among them).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Table {
+    /// Columns in order.
+    pub columns: Vec<(String, ColumnData)>,
+    /// File-level key–value metadata.
+    pub metadata: Vec<(String, String)>,
+}
+
+impl Table {
+    /// Adds a column.
+    pub fn with(mut self, name: &str, data: ColumnData) -> Self {
+        self.columns.push((name.to_string(), data));
+        self
+    }
+
+    /// Adds a metadata entry.
+    pub fn meta(mut self, key: &str, value: impl Into<String>) -> Self {
+        self.metadata.push((key.to_string(), value.into()));
+        self
+    }
+
+    /// Rows (the first column's length; 0 without columns).
+    pub fn rows(&self) -> usize {
+        self.columns.first().map_or(0, |c| c.1.len())
+    }
+
+    /// A metadata value.
+    pub fn meta_value(&self, key: &str) -> Option<&str> {
+        self.metadata
+            .iter()
+            .find(|(k, _)| k == key)
+            .map(|(_, v)| v.as_str())
+    }
+
+    fn column(&self, name: &str) -> Result<&ColumnData, String> {
+        self.columns
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, c)| c)
+            .ok_or_else(|| format!("no column `{name}`"))
+    }
+
+    /// A Float64 column that may hold nulls.
+    pub fn opt_f64s(&self, name: &str) -> Result<Vec<Option<f64>>, String> {
+        match self.column(name)? {
+            ColumnData::F64(v) => Ok(v.iter().map(|&x| Some(x)).collect()),
+            ColumnData::OptF64(v) => Ok(v.clone()),
+            _ => Err(format!("column `{name}` is not Float64")),
+        }
+    }
+
+    /// A Float64 column without nulls.
+    pub fn f64s(&self, name: &str) -> Result<Vec<f64>, String> {
+        self.opt_f64s(name)?
+            .into_iter()
+            .enumerate()
+            .map(|(i, v)| v.ok_or_else(|| format!("column `{name}` row {}: null", i + 1)))
+            .collect()
+    }
+
+    /// A UInt32 column.
+    pub fn u32s(&self, name: &str) -> Result<Vec<u32>, String> {
+        match self.column(name)? {
+            ColumnData::U32(v) => Ok(v.clone()),
+            _ => Err(format!("column `{name}` is not UInt32")),
+        }
+    }
+
+    /// A String column.
+    pub fn strs(&self, name: &str) -> Result<Vec<String>, String> {
+        match self.column(name)? {
+            ColumnData::Str(v) => Ok(v.clone()),
+            _ => Err(format!("column `{name}` is not String")),
+        }
+    }
+
+    /// A Boolean column.
+    pub fn bools(&self, name: &str) -> Result<Vec<bool>, String> {
+        match self.column(name)? {
+            ColumnData::Bool(v) => Ok(v.clone()),
+            _ => Err(format!("column `{name}` is not Boolean")),
+        }
+    }
+}
+
+fn flat(e: PolarsError) -> String {
+    e.to_string().replace('\n', " ")
+}
+
+/// Encodes a table as Parquet bytes, its metadata in the file's key–value metadata.
+pub fn table_to_parquet(table: &Table) -> Result<Vec<u8>, String> {
+    let columns = table
+        .columns
+        .iter()
+        .map(|(name, data)| {
+            let name = name.as_str().into();
+            match data {
+                ColumnData::F64(v) => Column::new(name, v),
+                ColumnData::OptF64(v) => Column::new(name, v),
+                ColumnData::U32(v) => Column::new(name, v),
+                ColumnData::Str(v) => Column::new(name, v),
+                ColumnData::Bool(v) => Column::new(name, v),
+            }
+        })
+        .collect();
+    let mut df = DataFrame::new_infer_height(columns).map_err(flat)?;
+    let mut bytes = Vec::new();
+    let kv =
+        (!table.metadata.is_empty()).then(|| KeyValueMetadata::from_static(table.metadata.clone()));
+    ParquetWriter::new(&mut bytes)
+        .with_key_value_metadata(kv)
+        .finish(&mut df)
+        .map_err(flat)?;
+    Ok(bytes)
+}
+
+/// Decodes Parquet bytes written by [`table_to_parquet`] (or any file of these types).
+pub fn table_from_parquet(bytes: &[u8]) -> Result<Table, String> {
+    let mut reader = ParquetReader::new(Cursor::new(bytes));
+    let metadata = reader
+        .get_metadata()
+        .map_err(flat)?
+        .key_value_metadata()
+        .iter()
+        .flatten()
+        .map(|kv| (kv.key.clone(), kv.value.clone().unwrap_or_default()))
+        .collect();
+    let df = reader.finish().map_err(flat)?;
+    let mut columns = Vec::new();
+    for c in df.columns() {
+        let name = c.name().to_string();
+        let data = match c.dtype() {
+            DataType::Float64 => {
+                let v: Vec<Option<f64>> = c.f64().map_err(flat)?.iter().collect();
+                if v.iter().all(Option::is_some) {
+                    ColumnData::F64(v.into_iter().flatten().collect())
+                } else {
+                    ColumnData::OptF64(v)
+                }
+            }
+            DataType::UInt32 => ColumnData::U32(
+                c.u32()
+                    .map_err(flat)?
+                    .iter()
+                    .map(|v| v.ok_or_else(|| format!("column `{name}`: null")))
+                    .collect::<Result<_, _>>()?,
+            ),
+            DataType::String => ColumnData::Str(
+                c.str()
+                    .map_err(flat)?
+                    .iter()
+                    .map(|v| {
+                        v.map(str::to_string)
+                            .ok_or_else(|| format!("column `{name}`: null"))
+                    })
+                    .collect::<Result<_, _>>()?,
+            ),
+            DataType::Boolean => ColumnData::Bool(
+                c.bool()
+                    .map_err(flat)?
+                    .iter()
+                    .map(|v| v.ok_or_else(|| format!("column `{name}`: null")))
+                    .collect::<Result<_, _>>()?,
+            ),
+            other => return Err(format!("column `{name}` has an unsupported type {other}")),
+        };
+        columns.push((name, data));
+    }
+    Ok(Table { columns, metadata })
+}
 
 /// Writes a design surface atomically, with `value` converted by `value_to_edge`
 /// (for example radians to degrees).

@@ -171,16 +171,20 @@ impl Weights {
             (SegmentKind::Arc, Some(r)) => (Some(r), s.length_m),
             _ => (None, s.length_m),
         });
-        let mut w = Self::from_rows(rows)?;
         let ses = course
             .segments
             .iter()
             .filter(|s| s.kind == SegmentKind::Arc && s.radius_m.is_some())
             .map(|s| s.radius_se_m);
-        for (t, se) in w.turns.iter_mut().zip(ses) {
+        Ok(Self::from_rows(rows)?.with_radius_se(ses))
+    }
+
+    /// The same weights with the turns' radius standard errors, in turn order.
+    pub fn with_radius_se(mut self, ses: impl IntoIterator<Item = Option<f64>>) -> Self {
+        for (t, se) in self.turns.iter_mut().zip(ses) {
             t.radius_se_m = se;
         }
-        Ok(w)
+        self
     }
 
     /// The same course with every turn's radius replaced (for propagating uncertainty).

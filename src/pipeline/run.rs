@@ -1,0 +1,982 @@
+//! Running a pipeline through the cache: keys first, then only what is missing, in
+//! parallel.
+//!
+//! Stages and their keys (each also hashes its own name and version):
+//!
+//! | stage | per | parameters | inputs |
+//! | --- | --- | --- | --- |
+//! | `ingest` | venue | feature, reverse, format | the trace file's bytes |
+//! | `fit` | venue | noise_m, min_turn_deg, threshold_sigmas | ingest |
+//! | `weights` | venue | bins_m | fit |
+//! | `optimize` | venue × vehicle | objective, model, grid | weights, vehicle |
+//! | `mileage` | venue × vehicle | model, interval_seed | optimize, weights, vehicle |
+//! | `season` | vehicle | objective, model, grid, event weights | every venue's weights, vehicle |
+//! | `summary` | pipeline | pipeline name | every mileage and season entry |
+//!
+//! A vehicle's hash is that of its loaded value (the vehicle file and its tire file,
+//! as parsed: comments and layout do not count). A warm run computes every key (reading
+//! the trace files and vehicles), finds the summary in the cache and reads nothing else.
+
+use super::cache::{content_hash, Cache, CacheError, KeyParts, Status};
+use super::inputs::{load_vehicle, InputError};
+use super::parquet::{ColumnData, Table};
+use super::spec::Pipeline;
+use super::stages::{
+    course_from, course_table, fitted_from, fitted_table, weights_from, weights_table,
+};
+use super::venue::{read_venue, trace_format};
+use crate::course::{ingest, IngestOptions};
+use crate::design::{common_sweep, objective, season_objective, ObjectiveKind};
+use crate::fit::fit;
+use crate::linkage::{optimize, DesignSpace, Linkage, Precision};
+use crate::mileage::{loss_interval, mileage_loss, sensitivity};
+use crate::vehicle::Vehicle;
+use crate::weights::Weights;
+use rayon::prelude::*;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::Mutex;
+
+/// Stage versions: bump one when its code changes what it computes.
+pub const STAGE_VERSIONS: [(&str, u32); 7] = [
+    ("ingest", 1),
+    ("fit", 1),
+    ("weights", 1),
+    ("optimize", 1),
+    ("mileage", 1),
+    ("season", 1),
+    ("summary", 1),
+];
+
+fn version(stage: &str) -> u32 {
+    STAGE_VERSIONS
+        .iter()
+        .find(|s| s.0 == stage)
+        .map(|s| s.1)
+        .expect("known stage")
+}
+
+/// A pipeline run failed: the message names the file or entry.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct RunError(pub String);
+
+impl From<CacheError> for RunError {
+    fn from(e: CacheError) -> Self {
+        Self(e.to_string())
+    }
+}
+
+impl From<InputError> for RunError {
+    fn from(e: InputError) -> Self {
+        Self(e.to_string())
+    }
+}
+
+/// Where things are and how to run.
+pub struct Context<'a> {
+    /// `tracks/`.
+    pub tracks_dir: PathBuf,
+    /// `data/`.
+    pub data_dir: PathBuf,
+    /// The cache.
+    pub cache: Cache,
+    /// Recompute everything.
+    pub force: bool,
+    /// Warnings and notes for the user (stderr).
+    pub warn: &'a (dyn Fn(String) + Sync),
+    /// Called once per finished unit of work, with the number of units in the run.
+    pub tick: &'a (dyn Fn(usize) + Sync),
+}
+
+/// How one entry was obtained.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StageRecord {
+    /// The stage.
+    pub stage: String,
+    /// Venue, vehicle or pipeline it is for.
+    pub label: String,
+    /// What happened.
+    pub status: Status,
+}
+
+/// One row of a summary: a venue × vehicle, or a vehicle's season design (venue `season`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SummaryRow {
+    /// Pipeline.
+    pub pipeline: String,
+    /// Venue, or `season`.
+    pub venue: String,
+    /// Vehicle.
+    pub vehicle: String,
+    /// Objective name.
+    pub objective: String,
+    /// Objective value at the optimum (deg·m, deg or MPG).
+    pub objective_value: f64,
+    /// Tie-rod length, metres.
+    pub r3_m: f64,
+    /// Ackermann angle, degrees.
+    pub aa_deg: f64,
+    /// Steering-arm length, metres.
+    pub r2_m: f64,
+    /// Mileage lost at the optimum (season: event-weighted mean), MPG.
+    pub mpg_lost: f64,
+    /// 95 % interval of it, when the radii have standard errors.
+    pub mpg_lost_interval: Option<(f64, f64)>,
+    /// Mileage lost by the vehicle's current linkage, MPG.
+    pub current_mpg_lost: Option<f64>,
+    /// Near-optimal tie-rod range, metres.
+    pub near_r3_m: (f64, f64),
+    /// Near-optimal Ackermann-angle range, degrees.
+    pub near_aa_deg: (f64, f64),
+    /// MPG lost per mm of tie-rod error.
+    pub mpg_per_mm_r3: Option<f64>,
+    /// MPG lost per degree of Ackermann-angle error.
+    pub mpg_per_deg_aa: Option<f64>,
+}
+
+/// What a run produced.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunReport {
+    /// The pipeline.
+    pub pipeline: String,
+    /// Its summary.
+    pub rows: Vec<SummaryRow>,
+    /// Every entry the run touched.
+    pub stages: Vec<StageRecord>,
+}
+
+struct VenueKeys {
+    name: String,
+    trace_path: PathBuf,
+    format: crate::course::TraceFormat,
+    feature: Option<String>,
+    reverse: bool,
+    ingest: KeyParts,
+    fit: KeyParts,
+    weights: KeyParts,
+}
+
+struct VehicleKeys {
+    name: String,
+    vehicle: Vehicle,
+    hash: String,
+}
+
+/// Every key of a pipeline, computed from its inputs without running anything.
+pub struct Plan {
+    pipeline: Pipeline,
+    venues: Vec<VenueKeys>,
+    vehicles: Vec<VehicleKeys>,
+    /// (venue index, vehicle index) → (optimize, mileage).
+    pairs: Vec<(usize, usize, KeyParts, KeyParts)>,
+    /// Per vehicle.
+    seasons: Vec<KeyParts>,
+    summary: KeyParts,
+}
+
+fn objective_kind(p: &Pipeline) -> ObjectiveKind {
+    p.objective
+}
+
+/// Computes every key of `pipeline`: reads its venues' traces and its vehicles.
+pub fn plan(ctx: &Context, pipeline: &Pipeline) -> Result<Plan, RunError> {
+    let venues = pipeline
+        .venues
+        .par_iter()
+        .map(|name| venue_keys(ctx, pipeline, name))
+        .collect::<Result<Vec<_>, _>>()?;
+    let vehicles = pipeline
+        .vehicles
+        .iter()
+        .map(|name| {
+            let vehicle = load_vehicle(&ctx.data_dir, name)?;
+            let hash = content_hash(format!("{vehicle:?}").as_bytes());
+            Ok(VehicleKeys {
+                name: vehicle.name.clone(),
+                vehicle,
+                hash,
+            })
+        })
+        .collect::<Result<Vec<_>, RunError>>()?;
+    let kind = objective_kind(pipeline);
+    let model = format!("{:?}", pipeline.model).to_lowercase();
+    let mut pairs = Vec::new();
+    for (vi, v) in venues.iter().enumerate() {
+        for (ci, c) in vehicles.iter().enumerate() {
+            let mut opt = KeyParts::new("optimize", version("optimize"))
+                .str("objective", kind.name())
+                .str("model", &model)
+                .u64("grid", pipeline.grid as u64)
+                .input("vehicle", &c.hash);
+            if kind != ObjectiveKind::Area {
+                opt = opt.input("weights", &v.weights.key());
+            }
+            let mil = KeyParts::new("mileage", version("mileage"))
+                .str("model", &model)
+                .u64("interval_seed", pipeline.interval_seed)
+                .input("optimize", &opt.key())
+                .input("weights", &v.weights.key())
+                .input("vehicle", &c.hash);
+            pairs.push((vi, ci, opt, mil));
+        }
+    }
+    let seasons = match &pipeline.season {
+        None => Vec::new(),
+        Some(events) => vehicles
+            .iter()
+            .map(|c| {
+                let mut k = KeyParts::new("season", version("season"))
+                    .str("objective", kind.name())
+                    .str("model", &model)
+                    .u64("grid", pipeline.grid as u64)
+                    .str(
+                        "venues",
+                        &events
+                            .iter()
+                            .map(|e| e.0.as_str())
+                            .collect::<Vec<_>>()
+                            .join(","),
+                    )
+                    .f64s(
+                        "event_weights",
+                        &events.iter().map(|e| e.1).collect::<Vec<_>>(),
+                    )
+                    .input("vehicle", &c.hash);
+                for v in &venues {
+                    k = k.input(&format!("weights:{}", v.name), &v.weights.key());
+                }
+                k
+            })
+            .collect(),
+    };
+    let mut summary = KeyParts::new("summary", version("summary")).str("pipeline", &pipeline.name);
+    for (vi, ci, _, mil) in &pairs {
+        summary = summary.input(
+            &format!("mileage:{}:{}", venues[*vi].name, vehicles[*ci].name),
+            &mil.key(),
+        );
+    }
+    for (ci, s) in seasons.iter().enumerate() {
+        summary = summary.input(&format!("season:{}", vehicles[ci].name), &s.key());
+    }
+    Ok(Plan {
+        pipeline: pipeline.clone(),
+        venues,
+        vehicles,
+        pairs,
+        seasons,
+        summary,
+    })
+}
+
+fn venue_keys(ctx: &Context, p: &Pipeline, name: &str) -> Result<VenueKeys, RunError> {
+    let toml = ctx.tracks_dir.join(name).join("venue.toml");
+    if !toml.is_file() {
+        return Err(RunError(format!(
+            "{}: venue `{name}` has no {}",
+            p.path.display(),
+            toml.display()
+        )));
+    }
+    let venue = read_venue(&toml)?;
+    let trace_path = ctx.tracks_dir.join(name).join(&venue.trace);
+    let format = trace_format(&trace_path, None)?;
+    let bytes = std::fs::read(&trace_path).map_err(|source| InputError::Read {
+        path: trace_path.clone(),
+        source,
+    })?;
+    let ingest = KeyParts::new("ingest", version("ingest"))
+        .str("feature", venue.feature.as_deref().unwrap_or(""))
+        .bool("reverse", venue.reverse)
+        .str("format", &format!("{format:?}").to_lowercase())
+        .input("trace", &content_hash(&bytes));
+    let fit = KeyParts::new("fit", version("fit"))
+        .f64("noise_m", p.fit.noise_m)
+        .f64("min_turn_deg", p.fit.min_turn_deg)
+        .f64("threshold_sigmas", p.fit.threshold_sigmas)
+        .input("course", &ingest.key());
+    let weights = KeyParts::new("weights", version("weights"))
+        .f64s("bins_m", &p.bins_m)
+        .input("fit", &fit.key());
+    Ok(VenueKeys {
+        name: name.to_string(),
+        trace_path,
+        format,
+        feature: venue.feature,
+        reverse: venue.reverse,
+        ingest,
+        fit,
+        weights,
+    })
+}
+
+struct Recorder<'a> {
+    ctx: &'a Context<'a>,
+    records: Mutex<Vec<StageRecord>>,
+}
+
+impl Recorder<'_> {
+    fn get(
+        &self,
+        parts: &KeyParts,
+        label: &str,
+        compute: impl FnOnce() -> Result<Table, RunError>,
+    ) -> Result<Table, RunError> {
+        let (t, status) =
+            self.ctx
+                .cache
+                .get_or_compute(parts, label, self.ctx.force, self.ctx.warn, compute)?;
+        self.records
+            .lock()
+            .expect("not poisoned")
+            .push(StageRecord {
+                stage: parts.stage.clone(),
+                label: label.to_string(),
+                status,
+            });
+        Ok(t)
+    }
+}
+
+fn bad_entry<'a>(stage: &'a str, label: &'a str) -> impl Fn(String) -> RunError + 'a {
+    move |e| RunError(format!("{stage} of {label}: {e}"))
+}
+
+/// Runs `plan`, computing only what the cache lacks.
+pub fn execute(ctx: &Context, plan: &Plan) -> Result<RunReport, RunError> {
+    let p = &plan.pipeline;
+    let rec = Recorder {
+        ctx,
+        records: Mutex::new(Vec::new()),
+    };
+    let units = 1 + plan.venues.len() + plan.pairs.len() + plan.seasons.len();
+    if !ctx.force {
+        if let Ok(Some(t)) = ctx.cache.read(&plan.summary) {
+            let rows = summary_from(&t).map_err(bad_entry("summary", &p.name))?;
+            for _ in 0..units {
+                (ctx.tick)(units);
+            }
+            return Ok(RunReport {
+                pipeline: p.name.clone(),
+                rows,
+                stages: vec![StageRecord {
+                    stage: "summary".into(),
+                    label: p.name.clone(),
+                    status: Status::Cached,
+                }],
+            });
+        }
+    }
+    // Venues whose weights some missing entry needs.
+    let need_all = ctx.force || plan.seasons.iter().any(|s| !ctx.cache.has(s));
+    let needed: Vec<usize> = (0..plan.venues.len())
+        .filter(|&vi| {
+            need_all
+                || plan
+                    .pairs
+                    .iter()
+                    .any(|(v, _, _, mil)| *v == vi && !ctx.cache.has(mil))
+        })
+        .collect();
+    let venue_weights = |vi: usize| -> Result<Weights, RunError> {
+        let v = &plan.venues[vi];
+        let label = v.name.as_str();
+        let t = rec.get(&v.weights, label, || {
+            let fitted = rec.get(&v.fit, label, || {
+                let course = rec.get(&v.ingest, label, || {
+                    let bytes =
+                        std::fs::read(&v.trace_path).map_err(|source| InputError::Read {
+                            path: v.trace_path.clone(),
+                            source,
+                        })?;
+                    let course = ingest(
+                        &bytes,
+                        v.format,
+                        &IngestOptions {
+                            feature: v.feature.clone(),
+                            reverse: v.reverse,
+                        },
+                    )
+                    .map_err(|e| RunError(format!("{}: {e}", v.trace_path.display())))?;
+                    for w in &course.warnings {
+                        (ctx.warn)(format!("warning: {}: {w}", v.trace_path.display()));
+                    }
+                    Ok(course_table(&course))
+                })?;
+                let course = course_from(&course).map_err(bad_entry("ingest", label))?;
+                Ok(fitted_table(&fit(&course, &p.fit)))
+            })?;
+            let fitted = fitted_from(&fitted).map_err(bad_entry("fit", label))?;
+            let w = Weights::from_fit(&fitted)
+                .map_err(|e| RunError(format!("{}: {e}", v.trace_path.display())))?;
+            Ok(weights_table(&w, &p.bins_m))
+        })?;
+        weights_from(&t).map_err(bad_entry("weights", label))
+    };
+    let prepared: BTreeMap<usize, Weights> = needed
+        .par_iter()
+        .map(|&vi| {
+            let w = venue_weights(vi);
+            (ctx.tick)(units);
+            w.map(|w| (vi, w))
+        })
+        .collect::<Result<_, _>>()?;
+    let weights_of = |vi: usize| -> Result<Weights, RunError> {
+        match prepared.get(&vi) {
+            Some(w) => Ok(w.clone()),
+            None => venue_weights(vi),
+        }
+    };
+    for _ in needed.len()..plan.venues.len() {
+        (ctx.tick)(units);
+    }
+    let kind = objective_kind(p);
+    let precision = Precision {
+        grid: p.grid,
+        ..Precision::default()
+    };
+    let mileage_tables: Vec<Table> = plan
+        .pairs
+        .par_iter()
+        .map(|(vi, ci, opt, mil)| {
+            let (venue, car) = (&plan.venues[*vi], &plan.vehicles[*ci]);
+            let label = format!("{} × {}", venue.name, car.name);
+            let t = rec.get(mil, &label, || {
+                let w = weights_of(*vi)?;
+                let v = &car.vehicle;
+                let o = rec.get(opt, &label, || {
+                    let f = objective(v, kind, common_sweep(v), Some(&w), p.model);
+                    let best = optimize(
+                        &v.chassis,
+                        DesignSpace::for_chassis(&v.chassis),
+                        v.constraints(),
+                        precision,
+                        &*f,
+                    )
+                    .map_err(|e| RunError(format!("optimizing {label}: {e}")))?;
+                    Ok(optimum_table(&best, kind))
+                })?;
+                let (l, _) = optimum_from(&o, v).map_err(bad_entry("optimize", &label))?;
+                Ok(with_optimum_meta(mileage_table(v, &l, &w, p)?, &o))
+            })?;
+            (ctx.tick)(units);
+            Ok(t)
+        })
+        .collect::<Result<_, RunError>>()?;
+    let season_tables: Vec<Table> = plan
+        .seasons
+        .iter()
+        .enumerate()
+        .map(|(ci, s)| {
+            let car = &plan.vehicles[ci];
+            let label = format!("season × {}", car.name);
+            let t = rec.get(s, &label, || {
+                let events: Vec<(Weights, f64)> = p
+                    .season
+                    .as_ref()
+                    .expect("seasons come from the pipeline's [season]")
+                    .iter()
+                    .enumerate()
+                    .map(|(vi, (_, e))| Ok((weights_of(vi)?, *e)))
+                    .collect::<Result<_, RunError>>()?;
+                let v = &car.vehicle;
+                let f = season_objective(v, kind, common_sweep(v), &events, p.model);
+                let best = optimize(
+                    &v.chassis,
+                    DesignSpace::for_chassis(&v.chassis),
+                    v.constraints(),
+                    precision,
+                    &*f,
+                )
+                .map_err(|e| RunError(format!("optimizing {label}: {e}")))?;
+                season_table(v, &best, kind, &events, &plan.venues, p)
+            })?;
+            (ctx.tick)(units);
+            Ok(t)
+        })
+        .collect::<Result<_, RunError>>()?;
+    let summary = rec.get(&plan.summary, &p.name, || {
+        let mut rows = Vec::new();
+        for ((vi, ci, _, _), t) in plan.pairs.iter().zip(&mileage_tables) {
+            let label = format!("{} × {}", plan.venues[*vi].name, plan.vehicles[*ci].name);
+            rows.push(
+                row_from_mileage(t, p, &plan.venues[*vi].name, &plan.vehicles[*ci].name)
+                    .map_err(bad_entry("mileage", &label))?,
+            );
+        }
+        for (ci, t) in season_tables.iter().enumerate() {
+            let label = format!("season × {}", plan.vehicles[ci].name);
+            rows.push(
+                row_from_mileage(t, p, "season", &plan.vehicles[ci].name)
+                    .map_err(bad_entry("season", &label))?,
+            );
+        }
+        Ok(summary_table(&rows))
+    })?;
+    (ctx.tick)(units);
+    let rows = summary_from(&summary).map_err(bad_entry("summary", &p.name))?;
+    let mut stages = rec.records.into_inner().expect("not poisoned");
+    let order = |s: &str| STAGE_VERSIONS.iter().position(|v| v.0 == s).unwrap_or(99);
+    stages.sort_by(|a, b| {
+        order(&a.stage)
+            .cmp(&order(&b.stage))
+            .then(a.label.cmp(&b.label))
+    });
+    Ok(RunReport {
+        pipeline: p.name.clone(),
+        rows,
+        stages,
+    })
+}
+
+/// The optimum: one row of `r3_m`, `aa_deg`, `r2_m`, `objective_value` (edge units),
+/// `near_r3_lo_m`, `near_r3_hi_m`, `near_aa_lo_deg`, `near_aa_hi_deg`; metadata `objective`.
+fn optimum_table(best: &crate::linkage::Optimum, kind: ObjectiveKind) -> Table {
+    let l = &best.linkage;
+    let one = |v: f64| ColumnData::F64(vec![v]);
+    Table::default()
+        .with("r3_m", one(l.r3_m()))
+        .with("aa_deg", one(l.aa_rad().to_degrees()))
+        .with("r2_m", one(l.r2_m()))
+        .with("objective_value", one(kind.to_edge(best.value)))
+        .with("near_r3_lo_m", one(best.near.r3_m.0))
+        .with("near_r3_hi_m", one(best.near.r3_m.1))
+        .with("near_aa_lo_deg", one(best.near.aa_rad.0.to_degrees()))
+        .with("near_aa_hi_deg", one(best.near.aa_rad.1.to_degrees()))
+        .meta("objective", kind.name())
+}
+
+fn first(t: &Table, name: &str) -> Result<f64, String> {
+    t.f64s(name)?
+        .first()
+        .copied()
+        .ok_or_else(|| format!("column `{name}` is empty"))
+}
+
+fn optimum_from(t: &Table, v: &Vehicle) -> Result<(Linkage, f64), String> {
+    let l = Linkage::from_tie_rod(
+        v.chassis.track_m(),
+        first(t, "r3_m")?,
+        first(t, "aa_deg")?.to_radians(),
+    )
+    .map_err(|e| e.to_string())?;
+    Ok((l, first(t, "objective_value")?))
+}
+
+/// Mileage of one venue × vehicle: rows `optimum` and (when the vehicle has one)
+/// `current`: `linkage` (String), `r3_m`, `aa_deg`, `r2_m`, `mpg_lost`, `mpg_lost_pct`,
+/// `e_total_deg`, `mpg_lost_lo`, `mpg_lost_hi`, `mpg_per_mm_r3`, `mpg_per_deg_aa`
+/// (Float64, null where not known); the optimum's columns of the optimize stage copied
+/// into metadata.
+fn mileage_table(v: &Vehicle, l: &Linkage, w: &Weights, p: &Pipeline) -> Result<Table, RunError> {
+    let energy = v.energy();
+    let mut rows: Vec<(&str, Linkage)> = vec![("optimum", *l)];
+    if let Some(c) = v.current_linkage {
+        rows.push(("current", c));
+    }
+    let mut cols: BTreeMap<&str, Vec<Option<f64>>> = BTreeMap::new();
+    for (what, l) in &rows {
+        let loss = mileage_loss(&v.chassis, l, w, &energy, p.model).map_err(|e| {
+            RunError(format!(
+                "the {what} linkage of {} cannot steer: {e}",
+                v.name
+            ))
+        })?;
+        let interval = loss_interval(&v.chassis, l, w, &energy, p.model, p.interval_seed);
+        let sens = sensitivity(&v.chassis, l, w, &energy, p.model).ok();
+        for (k, val) in [
+            ("r3_m", Some(l.r3_m())),
+            ("aa_deg", Some(l.aa_rad().to_degrees())),
+            ("r2_m", Some(l.r2_m())),
+            ("mpg_lost", Some(loss.mpg_lost)),
+            ("mpg_lost_pct", Some(loss.mpg_lost_pct)),
+            ("e_total_deg", Some(loss.e_total_rad.to_degrees())),
+            ("mpg_lost_lo", interval.map(|i| i.0)),
+            ("mpg_lost_hi", interval.map(|i| i.1)),
+            ("mpg_per_mm_r3", sens.map(|s| s.mpg_per_mm_r3)),
+            ("mpg_per_deg_aa", sens.map(|s| s.mpg_per_deg_aa)),
+        ] {
+            cols.entry(k).or_default().push(val);
+        }
+    }
+    let mut t = Table::default().with(
+        "linkage",
+        ColumnData::Str(rows.iter().map(|r| r.0.to_string()).collect()),
+    );
+    for k in [
+        "r3_m",
+        "aa_deg",
+        "r2_m",
+        "mpg_lost",
+        "mpg_lost_pct",
+        "e_total_deg",
+        "mpg_lost_lo",
+        "mpg_lost_hi",
+        "mpg_per_mm_r3",
+        "mpg_per_deg_aa",
+    ] {
+        t = t.with(k, ColumnData::OptF64(cols.remove(k).unwrap_or_default()));
+    }
+    Ok(t)
+}
+
+/// The season design: rows per venue (`venue`, `event_weight`, `mpg_lost` at the season
+/// design, `r3_m`, `aa_deg`, `r2_m`) and the objective's optimum in metadata.
+fn season_table(
+    v: &Vehicle,
+    best: &crate::linkage::Optimum,
+    kind: ObjectiveKind,
+    events: &[(Weights, f64)],
+    venues: &[VenueKeys],
+    p: &Pipeline,
+) -> Result<Table, RunError> {
+    let energy = v.energy();
+    let l = &best.linkage;
+    let mut mpg = Vec::new();
+    for (vk, (w, _)) in venues.iter().zip(events) {
+        mpg.push(
+            mileage_loss(&v.chassis, l, w, &energy, p.model)
+                .map_err(|e| RunError(format!("the season design cannot steer {}: {e}", vk.name)))?
+                .mpg_lost,
+        );
+    }
+    let n = events.len();
+    let t = Table::default()
+        .with(
+            "venue",
+            ColumnData::Str(venues.iter().map(|v| v.name.clone()).collect()),
+        )
+        .with(
+            "event_weight",
+            ColumnData::F64(events.iter().map(|e| e.1).collect()),
+        )
+        .with("mpg_lost", ColumnData::F64(mpg))
+        .with("r3_m", ColumnData::F64(vec![l.r3_m(); n]))
+        .with("aa_deg", ColumnData::F64(vec![l.aa_rad().to_degrees(); n]))
+        .with("r2_m", ColumnData::F64(vec![l.r2_m(); n]));
+    Ok(with_optimum_meta(t, &optimum_table(best, kind)))
+}
+
+/// `t` with the optimum's one-row columns (objective value, near-optimal ranges) as
+/// metadata, so a summary needs no other entry.
+fn with_optimum_meta(mut t: Table, optimum: &Table) -> Table {
+    for (name, c) in &optimum.columns {
+        if let ColumnData::F64(x) = c {
+            t = t.meta(name, format!("{:?}", x[0]));
+        }
+    }
+    t.meta(
+        "objective",
+        optimum
+            .meta_value("objective")
+            .unwrap_or_default()
+            .to_string(),
+    )
+}
+
+fn meta_num(t: &Table, k: &str) -> Result<f64, String> {
+    t.meta_value(k)
+        .and_then(|v| v.parse().ok())
+        .ok_or_else(|| format!("no numeric metadata `{k}`"))
+}
+
+/// A summary row from a mileage entry (its optimum row) or a season entry.
+fn row_from_mileage(
+    t: &Table,
+    p: &Pipeline,
+    venue: &str,
+    vehicle: &str,
+) -> Result<SummaryRow, String> {
+    let kind = objective_kind(p);
+    if venue == "season" {
+        let w = t.f64s("event_weight")?;
+        let m = t.f64s("mpg_lost")?;
+        let total: f64 = w.iter().sum();
+        let mean = w.iter().zip(&m).map(|(w, m)| w * m).sum::<f64>() / total;
+        return Ok(SummaryRow {
+            pipeline: p.name.clone(),
+            venue: venue.into(),
+            vehicle: vehicle.into(),
+            objective: kind.name().into(),
+            objective_value: meta_num(t, "objective_value")?,
+            r3_m: first(t, "r3_m")?,
+            aa_deg: first(t, "aa_deg")?,
+            r2_m: first(t, "r2_m")?,
+            mpg_lost: mean,
+            mpg_lost_interval: None,
+            current_mpg_lost: None,
+            near_r3_m: (meta_num(t, "near_r3_lo_m")?, meta_num(t, "near_r3_hi_m")?),
+            near_aa_deg: (
+                meta_num(t, "near_aa_lo_deg")?,
+                meta_num(t, "near_aa_hi_deg")?,
+            ),
+            mpg_per_mm_r3: None,
+            mpg_per_deg_aa: None,
+        });
+    }
+    let which = t.strs("linkage")?;
+    let col = |k: &str| t.opt_f64s(k);
+    let at = |k: &str, row: &str| -> Result<Option<f64>, String> {
+        let c = col(k)?;
+        Ok(which
+            .iter()
+            .position(|w| w == row)
+            .and_then(|i| c.get(i).copied().flatten()))
+    };
+    let need = |k: &str| at(k, "optimum")?.ok_or_else(|| format!("no optimum `{k}`"));
+    Ok(SummaryRow {
+        pipeline: p.name.clone(),
+        venue: venue.into(),
+        vehicle: vehicle.into(),
+        objective: kind.name().into(),
+        objective_value: meta_num(t, "objective_value")?,
+        r3_m: need("r3_m")?,
+        aa_deg: need("aa_deg")?,
+        r2_m: need("r2_m")?,
+        mpg_lost: need("mpg_lost")?,
+        mpg_lost_interval: at("mpg_lost_lo", "optimum")?.zip(at("mpg_lost_hi", "optimum")?),
+        current_mpg_lost: at("mpg_lost", "current")?,
+        near_r3_m: (meta_num(t, "near_r3_lo_m")?, meta_num(t, "near_r3_hi_m")?),
+        near_aa_deg: (
+            meta_num(t, "near_aa_lo_deg")?,
+            meta_num(t, "near_aa_hi_deg")?,
+        ),
+        mpg_per_mm_r3: at("mpg_per_mm_r3", "optimum")?,
+        mpg_per_deg_aa: at("mpg_per_deg_aa", "optimum")?,
+    })
+}
+
+const SUMMARY_F64: [&str; 9] = [
+    "objective_value",
+    "r3_m",
+    "aa_deg",
+    "r2_m",
+    "mpg_lost",
+    "near_r3_lo_m",
+    "near_r3_hi_m",
+    "near_aa_lo_deg",
+    "near_aa_hi_deg",
+];
+
+/// The summary: `pipeline`, `venue`, `vehicle`, `objective` (String); `objective_value`,
+/// `r3_m`, `aa_deg`, `r2_m`, `mpg_lost`, near-optimal `near_r3_lo_m` … `near_aa_hi_deg`
+/// (Float64); `mpg_lost_lo`, `mpg_lost_hi`, `current_mpg_lost`, `mpg_per_mm_r3`,
+/// `mpg_per_deg_aa` (Float64, null where not known).
+fn summary_table(rows: &[SummaryRow]) -> Table {
+    let s = |g: fn(&SummaryRow) -> String| ColumnData::Str(rows.iter().map(g).collect());
+    let o = |g: fn(&SummaryRow) -> Option<f64>| ColumnData::OptF64(rows.iter().map(g).collect());
+    let vals: [fn(&SummaryRow) -> f64; 9] = [
+        |r| r.objective_value,
+        |r| r.r3_m,
+        |r| r.aa_deg,
+        |r| r.r2_m,
+        |r| r.mpg_lost,
+        |r| r.near_r3_m.0,
+        |r| r.near_r3_m.1,
+        |r| r.near_aa_deg.0,
+        |r| r.near_aa_deg.1,
+    ];
+    let mut t = Table::default()
+        .with("pipeline", s(|r| r.pipeline.clone()))
+        .with("venue", s(|r| r.venue.clone()))
+        .with("vehicle", s(|r| r.vehicle.clone()))
+        .with("objective", s(|r| r.objective.clone()));
+    for (name, g) in SUMMARY_F64.iter().zip(vals) {
+        t = t.with(name, ColumnData::F64(rows.iter().map(g).collect()));
+    }
+    t.with("mpg_lost_lo", o(|r| r.mpg_lost_interval.map(|i| i.0)))
+        .with("mpg_lost_hi", o(|r| r.mpg_lost_interval.map(|i| i.1)))
+        .with("current_mpg_lost", o(|r| r.current_mpg_lost))
+        .with("mpg_per_mm_r3", o(|r| r.mpg_per_mm_r3))
+        .with("mpg_per_deg_aa", o(|r| r.mpg_per_deg_aa))
+}
+
+fn summary_from(t: &Table) -> Result<Vec<SummaryRow>, String> {
+    let (pipe, venue, vehicle, obj) = (
+        t.strs("pipeline")?,
+        t.strs("venue")?,
+        t.strs("vehicle")?,
+        t.strs("objective")?,
+    );
+    let v: Vec<Vec<f64>> = SUMMARY_F64
+        .iter()
+        .map(|k| {
+            t.opt_f64s(k)
+                .map(|c| c.into_iter().map(|x| x.unwrap_or(f64::NAN)).collect())
+        })
+        .collect::<Result<_, _>>()?;
+    let (lo, hi, cur) = (
+        t.opt_f64s("mpg_lost_lo")?,
+        t.opt_f64s("mpg_lost_hi")?,
+        t.opt_f64s("current_mpg_lost")?,
+    );
+    let (sr3, saa) = (t.opt_f64s("mpg_per_mm_r3")?, t.opt_f64s("mpg_per_deg_aa")?);
+    Ok((0..pipe.len())
+        .map(|i| SummaryRow {
+            pipeline: pipe[i].clone(),
+            venue: venue[i].clone(),
+            vehicle: vehicle[i].clone(),
+            objective: obj[i].clone(),
+            objective_value: v[0][i],
+            r3_m: v[1][i],
+            aa_deg: v[2][i],
+            r2_m: v[3][i],
+            mpg_lost: v[4][i],
+            mpg_lost_interval: lo[i].zip(hi[i]),
+            current_mpg_lost: cur[i],
+            near_r3_m: (v[5][i], v[6][i]),
+            near_aa_deg: (v[7][i], v[8][i]),
+            mpg_per_mm_r3: sr3[i],
+            mpg_per_deg_aa: saa[i],
+        })
+        .collect())
+}
+
+impl Plan {
+    /// Every entry of the pipeline, with what it is for, upstream first.
+    pub fn entries(&self) -> Vec<(&KeyParts, String)> {
+        let mut out = Vec::new();
+        for v in &self.venues {
+            out.push((&v.ingest, v.name.clone()));
+            out.push((&v.fit, v.name.clone()));
+            out.push((&v.weights, v.name.clone()));
+        }
+        for (vi, ci, opt, mil) in &self.pairs {
+            let label = format!("{} × {}", self.venues[*vi].name, self.vehicles[*ci].name);
+            out.push((opt, label.clone()));
+            out.push((mil, label));
+        }
+        for (ci, s) in self.seasons.iter().enumerate() {
+            out.push((s, format!("season × {}", self.vehicles[ci].name)));
+        }
+        out.push((&self.summary, self.pipeline.name.clone()));
+        out
+    }
+
+    /// The pipeline planned.
+    pub fn pipeline(&self) -> &Pipeline {
+        &self.pipeline
+    }
+}
+
+/// Why an entry would or would not be computed by the next run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Explanation {
+    /// The stage.
+    pub stage: String,
+    /// What it is for.
+    pub label: String,
+    /// Whether the next run computes it.
+    pub reruns: bool,
+    /// Why.
+    pub why: String,
+}
+
+fn show_value(v: &str) -> String {
+    if let Some(hex) = v.strip_prefix("f64:") {
+        return u64::from_str_radix(hex, 16)
+            .map(|b| format!("{:?}", f64::from_bits(b)))
+            .unwrap_or_else(|_| v.to_string());
+    }
+    if let Some(list) = v.strip_prefix("f64s:") {
+        let vals: Vec<String> = list
+            .split(',')
+            .filter(|s| !s.is_empty())
+            .map(|h| show_value(&format!("f64:{h}")))
+            .collect();
+        return format!("[{}]", vals.join(", "));
+    }
+    v.split_once(':').map_or(v, |(_, x)| x).to_string()
+}
+
+/// What changed between the parts of an earlier entry and the current ones.
+fn diff(old: &KeyParts, new: &KeyParts) -> Vec<String> {
+    let mut out = Vec::new();
+    if old.version != new.version {
+        out.push(format!("stage version {} → {}", old.version, new.version));
+    }
+    for (k, v) in &new.params {
+        match old.params.get(k) {
+            Some(o) if o == v => {}
+            Some(o) => out.push(format!("{k} {} → {}", show_value(o), show_value(v))),
+            None => out.push(format!("new parameter {k} = {}", show_value(v))),
+        }
+    }
+    for k in old.params.keys().filter(|k| !new.params.contains_key(*k)) {
+        out.push(format!("parameter {k} dropped"));
+    }
+    for (k, v) in &new.inputs {
+        match old.inputs.get(k) {
+            Some(o) if o == v => {}
+            Some(_) => out.push(format!("input {k} changed")),
+            None => out.push(format!("new input {k}")),
+        }
+    }
+    for k in old.inputs.keys().filter(|k| !new.inputs.contains_key(*k)) {
+        out.push(format!("input {k} dropped"));
+    }
+    out
+}
+
+/// For every entry of `plan`: would the next run compute it, and why.
+pub fn explain(cache: &Cache, plan: &Plan) -> Vec<Explanation> {
+    let entries = plan.entries();
+    let summary_cached = cache.read(&plan.summary).ok().flatten().is_some();
+    // The newest earlier manifest per (stage, label).
+    let mut earlier: BTreeMap<(String, String), (std::time::SystemTime, KeyParts)> =
+        BTreeMap::new();
+    if !summary_cached {
+        for (path, m) in cache.manifests() {
+            let Ok(m) = m else { continue };
+            let t = std::fs::metadata(&path)
+                .and_then(|md| md.modified())
+                .unwrap_or(std::time::UNIX_EPOCH);
+            let slot = (m.parts.stage.clone(), m.label.clone());
+            if earlier.get(&slot).is_none_or(|(t0, _)| t > *t0) {
+                earlier.insert(slot, (t, m.parts));
+            }
+        }
+    }
+    entries
+        .into_iter()
+        .map(|(parts, label)| {
+            let (reruns, why) = if summary_cached {
+                let own = parts.stage == "summary";
+                (
+                    false,
+                    if own {
+                        "cached".to_string()
+                    } else {
+                        "not needed: the summary is cached".to_string()
+                    },
+                )
+            } else {
+                match cache.read(parts) {
+                    Ok(Some(_)) => (false, "cached".to_string()),
+                    Err(e) => (true, format!("corrupt in the cache ({})", e.message)),
+                    Ok(None) => match earlier.get(&(parts.stage.clone(), label.clone())) {
+                        Some((_, old)) => {
+                            let d = diff(old, parts);
+                            (
+                                true,
+                                if d.is_empty() {
+                                    "not in the cache (removed)".to_string()
+                                } else {
+                                    d.join("; ")
+                                },
+                            )
+                        }
+                        None => (true, "never computed".to_string()),
+                    },
+                }
+            };
+            Explanation {
+                stage: parts.stage.clone(),
+                label,
+                reruns,
+                why,
+            }
+        })
+        .collect()
+}

@@ -1,0 +1,229 @@
+//! Each stage's output as a [`Table`], and back. The schemas are documented in
+//! `docs/cache.md`; every column carries its unit in its name.
+//!
+//! Downstream stages always start from the decoded table, whether it was just computed
+//! or read from the cache, so a run gives bit-identical results either way.
+
+use super::parquet::{ColumnData, Table};
+use crate::course::{Course, Projection};
+use crate::fit::{Direction, FittedCourse, Segment, SegmentKind};
+use crate::weights::{Bin, Weights};
+
+/// Floats in metadata: Rust's shortest round-trip form, which parses back to the same bits.
+fn num(v: f64) -> String {
+    format!("{v:?}")
+}
+
+fn meta_f64(t: &Table, key: &str) -> Result<f64, String> {
+    t.meta_value(key)
+        .ok_or_else(|| format!("no metadata `{key}`"))?
+        .parse()
+        .map_err(|_| format!("metadata `{key}` is not a number"))
+}
+
+fn meta_bool(t: &Table, key: &str) -> Result<bool, String> {
+    match t.meta_value(key) {
+        Some("true") => Ok(true),
+        Some("false") => Ok(false),
+        _ => Err(format!("metadata `{key}` is not true/false")),
+    }
+}
+
+/// The ingested course: `lon_deg`, `lat_deg`, `x_m`, `y_m`, `s_m` per vertex; metadata
+/// `name`, `closed`, `length_m`, `origin_lon_deg`, `origin_lat_deg`, `warnings` (JSON).
+pub fn course_table(c: &Course) -> Table {
+    let lonlat: Vec<(f64, f64)> = c
+        .points
+        .iter()
+        .map(|p| c.projection.inverse(p[0], p[1]))
+        .collect();
+    let mut s = Vec::with_capacity(c.points.len());
+    let mut acc = 0.0;
+    for (i, p) in c.points.iter().enumerate() {
+        if i > 0 {
+            acc += crate::course::dist(c.points[i - 1], *p);
+        }
+        s.push(acc);
+    }
+    let (lon0, lat0) = c.projection.origin_deg();
+    Table::default()
+        .with(
+            "lon_deg",
+            ColumnData::F64(lonlat.iter().map(|p| p.0).collect()),
+        )
+        .with(
+            "lat_deg",
+            ColumnData::F64(lonlat.iter().map(|p| p.1).collect()),
+        )
+        .with(
+            "x_m",
+            ColumnData::F64(c.points.iter().map(|p| p[0]).collect()),
+        )
+        .with(
+            "y_m",
+            ColumnData::F64(c.points.iter().map(|p| p[1]).collect()),
+        )
+        .with("s_m", ColumnData::F64(s))
+        .meta("name", c.name.clone())
+        .meta("closed", c.closed.to_string())
+        .meta("length_m", num(c.length_m))
+        .meta("origin_lon_deg", num(lon0))
+        .meta("origin_lat_deg", num(lat0))
+        .meta(
+            "warnings",
+            serde_json::to_string(&c.warnings).expect("strings serialise"),
+        )
+}
+
+/// The course back from its table.
+pub fn course_from(t: &Table) -> Result<Course, String> {
+    let (x, y) = (t.f64s("x_m")?, t.f64s("y_m")?);
+    let warnings: Vec<String> = serde_json::from_str(t.meta_value("warnings").unwrap_or("[]"))
+        .map_err(|e| format!("metadata `warnings`: {e}"))?;
+    Ok(Course {
+        name: t.meta_value("name").unwrap_or_default().to_string(),
+        points: x.into_iter().zip(y).map(|(x, y)| [x, y]).collect(),
+        closed: meta_bool(t, "closed")?,
+        length_m: meta_f64(t, "length_m")?,
+        projection: Projection::centred_at(
+            meta_f64(t, "origin_lon_deg")?,
+            meta_f64(t, "origin_lat_deg")?,
+        ),
+        warnings,
+    })
+}
+
+fn word<T: std::fmt::Debug>(v: T) -> String {
+    format!("{v:?}").to_lowercase()
+}
+
+/// The fitted segments: `index` (UInt32), `kind`, `direction` (String), `radius_m`,
+/// `radius_se_m`, `centre_x_m`, `centre_y_m` (null for straights), `length_m`,
+/// `turn_deg`, `start_m`, `end_m`, `rms_m`; metadata `length_m`, `closed`, `noise_m`.
+pub fn fitted_table(f: &FittedCourse) -> Table {
+    let seg = &f.segments;
+    let fl = |g: fn(&Segment) -> f64| ColumnData::F64(seg.iter().map(g).collect());
+    let ol = |g: fn(&Segment) -> Option<f64>| ColumnData::OptF64(seg.iter().map(g).collect());
+    Table::default()
+        .with(
+            "index",
+            ColumnData::U32(seg.iter().map(|s| s.index as u32).collect()),
+        )
+        .with(
+            "kind",
+            ColumnData::Str(seg.iter().map(|s| word(s.kind)).collect()),
+        )
+        .with(
+            "direction",
+            ColumnData::Str(seg.iter().map(|s| word(s.direction)).collect()),
+        )
+        .with("radius_m", ol(|s| s.radius_m))
+        .with("radius_se_m", ol(|s| s.radius_se_m))
+        .with("centre_x_m", ol(|s| s.centre.map(|c| c[0])))
+        .with("centre_y_m", ol(|s| s.centre.map(|c| c[1])))
+        .with("length_m", fl(|s| s.length_m))
+        .with("turn_deg", fl(|s| s.turn_rad.to_degrees()))
+        .with("start_m", fl(|s| s.start_m))
+        .with("end_m", fl(|s| s.end_m))
+        .with("rms_m", fl(|s| s.rms_m))
+        .meta("length_m", num(f.length_m))
+        .meta("closed", f.closed.to_string())
+        .meta("noise_m", num(f.noise_m))
+}
+
+/// The fitted course back from its table.
+pub fn fitted_from(t: &Table) -> Result<FittedCourse, String> {
+    let index = t.u32s("index")?;
+    let (kind, dir) = (t.strs("kind")?, t.strs("direction")?);
+    let (radius, se) = (t.opt_f64s("radius_m")?, t.opt_f64s("radius_se_m")?);
+    let (cx, cy) = (t.opt_f64s("centre_x_m")?, t.opt_f64s("centre_y_m")?);
+    let (length, turn) = (t.f64s("length_m")?, t.f64s("turn_deg")?);
+    let (start, end, rms) = (t.f64s("start_m")?, t.f64s("end_m")?, t.f64s("rms_m")?);
+    let mut segments = Vec::with_capacity(index.len());
+    for i in 0..index.len() {
+        segments.push(Segment {
+            index: index[i] as usize,
+            kind: match kind[i].as_str() {
+                "straight" => SegmentKind::Straight,
+                "arc" => SegmentKind::Arc,
+                "transition" => SegmentKind::Transition,
+                k => return Err(format!("row {}: unknown kind `{k}`", i + 1)),
+            },
+            direction: match dir[i].as_str() {
+                "left" => Direction::Left,
+                "right" => Direction::Right,
+                d => return Err(format!("row {}: unknown direction `{d}`", i + 1)),
+            },
+            radius_m: radius[i],
+            radius_se_m: se[i],
+            centre: cx[i].zip(cy[i]).map(|(x, y)| [x, y]),
+            length_m: length[i],
+            turn_rad: turn[i].to_radians(),
+            start_m: start[i],
+            end_m: end[i],
+            rms_m: rms[i],
+        });
+    }
+    Ok(FittedCourse {
+        length_m: meta_f64(t, "length_m")?,
+        closed: meta_bool(t, "closed")?,
+        segments,
+        noise_m: meta_f64(t, "noise_m")?,
+    })
+}
+
+/// Turn weights: one row per turn and a last one for the straights: `radius_m` (null
+/// for the straights), `radius_se_m`, `length_m`, `weight`, `bin` (the histogram bin's
+/// label); metadata `total_length_m` and `histogram` (JSON: label, radius_lo_m,
+/// radius_hi_m, length_m, weight per bin).
+pub fn weights_table(w: &Weights, bin_edges_m: &[f64]) -> Table {
+    let t = w.turns();
+    let bins = w.histogram(bin_edges_m);
+    let bin_of = |r: f64| {
+        bins.iter()
+            .find(|b| r >= b.radius_lo_m && r < b.radius_hi_m)
+            .map_or_else(String::new, |b| b.label.clone())
+    };
+    let mut radius: Vec<Option<f64>> = t.iter().map(|t| Some(t.radius_m)).collect();
+    let mut se: Vec<Option<f64>> = t.iter().map(|t| t.radius_se_m).collect();
+    let mut length: Vec<f64> = t.iter().map(|t| t.length_m).collect();
+    let mut weight: Vec<f64> = t.iter().map(|t| t.weight).collect();
+    let mut bin: Vec<String> = t.iter().map(|t| bin_of(t.radius_m)).collect();
+    radius.push(None);
+    se.push(None);
+    length.push(w.straight_weight() * w.total_length_m());
+    weight.push(w.straight_weight());
+    bin.push("straight".to_string());
+    let histogram: Vec<serde_json::Value> = bins
+        .iter()
+        .map(|b: &Bin| {
+            serde_json::json!({
+                "label": b.label, "radius_lo_m": b.radius_lo_m,
+                "radius_hi_m": if b.radius_hi_m.is_finite() { Some(b.radius_hi_m) } else { None },
+                "length_m": b.length_m, "weight": b.weight,
+            })
+        })
+        .collect();
+    Table::default()
+        .with("radius_m", ColumnData::OptF64(radius))
+        .with("radius_se_m", ColumnData::OptF64(se))
+        .with("length_m", ColumnData::F64(length))
+        .with("weight", ColumnData::F64(weight))
+        .with("bin", ColumnData::Str(bin))
+        .meta("total_length_m", num(w.total_length_m()))
+        .meta("histogram", serde_json::Value::from(histogram).to_string())
+}
+
+/// The weights back from their table.
+pub fn weights_from(t: &Table) -> Result<Weights, String> {
+    let radius = t.opt_f64s("radius_m")?;
+    let length = t.f64s("length_m")?;
+    let se = t.opt_f64s("radius_se_m")?;
+    let w = Weights::from_rows(radius.iter().copied().zip(length)).map_err(|e| e.to_string())?;
+    let ses = radius
+        .iter()
+        .zip(se)
+        .filter(|(r, _)| r.is_some())
+        .map(|(_, s)| s);
+    Ok(w.with_radius_se(ses))
+}
