@@ -350,6 +350,8 @@ fn fit_outputs_open_elsewhere() {
 fn venue_add_copies_refuses_to_overwrite_and_writes_nothing_on_bad_input() {
     let tracks = scratch("venues");
     let t = tracks.to_str().unwrap();
+    let pipes = scratch("venue-pipelines");
+    let pd = pipes.to_str().unwrap();
     let trace = root().join("tests/fixtures/f1-circuits/f1-circuits.geojson");
     let trace = trace.to_str().unwrap();
     let v = json(&[
@@ -365,6 +367,8 @@ fn venue_add_copies_refuses_to_overwrite_and_writes_nothing_on_bad_input() {
         "MIT",
         "--tracks-dir",
         t,
+        "--pipelines-dir",
+        pd,
     ]);
     assert!(f(&v, "length_m") > 6000.0);
     let toml_text = std::fs::read_to_string(tracks.join("spa/venue.toml")).unwrap();
@@ -373,6 +377,20 @@ fn venue_add_copies_refuses_to_overwrite_and_writes_nothing_on_bad_input() {
         "{toml_text}"
     );
     assert!(tracks.join("spa/f1-circuits.geojson").is_file());
+    // Its pipeline runs the new venue with the bundled vehicle.
+    let cache = scratch("venue-cache");
+    let r = json(&[
+        "run",
+        "spa",
+        "--tracks-dir",
+        t,
+        "--pipelines-dir",
+        pd,
+        "--cache-dir",
+        cache.to_str().unwrap(),
+    ]);
+    assert_eq!(r["rows"][0]["venue"], "spa", "{r}");
+    assert_eq!(r["rows"][0]["vehicle"], "Penn State 2010", "{r}");
     let e = fails(&[
         "venue",
         "add",
@@ -382,6 +400,8 @@ fn venue_add_copies_refuses_to_overwrite_and_writes_nothing_on_bad_input() {
         "be-1925",
         "--tracks-dir",
         t,
+        "--pipelines-dir",
+        pd,
     ]);
     assert!(e.contains("exists") && e.contains("--force"), "{e}");
     json(&[
@@ -394,6 +414,8 @@ fn venue_add_copies_refuses_to_overwrite_and_writes_nothing_on_bad_input() {
         "--force",
         "--tracks-dir",
         t,
+        "--pipelines-dir",
+        pd,
     ]);
     let w = json(&["weights", "spa", "--tracks-dir", t]);
     assert!(f(&w, "length_m") < 6000.0, "replaced by Monza");
@@ -407,6 +429,8 @@ fn venue_add_copies_refuses_to_overwrite_and_writes_nothing_on_bad_input() {
         bad.to_str().unwrap(),
         "--tracks-dir",
         t,
+        "--pipelines-dir",
+        pd,
     ]);
     assert!(!tracks.join("nothing").exists());
 }
@@ -419,27 +443,4 @@ fn synthetic_accuracy_holds_its_measured_floor() {
     assert!(a.recall >= 0.70, "{a:?}");
     assert!(a.radius_err.0 <= 0.12, "{a:?}");
     assert!(a.mileage_err_median <= 0.30, "{a:?}");
-}
-
-#[test]
-fn the_main_job_covers_every_venue_and_vehicle() {
-    let v = json(&["analyze"]);
-    let rows = v["rows"].as_array().unwrap();
-    let venues = std::fs::read_dir(root().join("tracks"))
-        .unwrap()
-        .filter(|e| e.as_ref().unwrap().path().join("venue.toml").is_file())
-        .count();
-    let vehicles = std::fs::read_dir(root().join("data/vehicles"))
-        .unwrap()
-        .count();
-    assert_eq!(rows.len(), venues * vehicles, "{v}");
-    for r in rows {
-        let (r3, aa) = (f(r, "r3_m"), f(r, "aa_deg"));
-        assert!(r3 > 0.0 && r3 < 0.6255 && aa > 0.0 && aa < 90.0, "{r}");
-        // Eq. 3 holds for the reported design.
-        assert!((f(r, "r2_m") - (0.6255 - r3) / (2.0 * aa.to_radians().sin())).abs() < 1e-9);
-        assert!(f(r, "mpg_lost") >= 0.0);
-        let near = r["near_r3_m"].as_array().unwrap();
-        assert!(near[0].as_f64().unwrap() <= r3 + 1e-12 && r3 <= near[1].as_f64().unwrap() + 1e-12);
-    }
 }

@@ -3,3 +3,4 @@
 mod common;
 mod course_cli;
 mod model_cli;
+mod pipeline_cli;

@@ -52,10 +52,35 @@ pub(super) fn parse_toml<T: serde::de::DeserializeOwned>(
     toml::from_str(text).map_err(|e| {
         let message = e.message().trim().replace('\n', " ");
         // A missing field belongs to no line; its span only points at the table.
-        let line = e
+        let mut line = e
             .span()
             .filter(|_| !message.starts_with("missing field"))
             .map(|s| text[..s.start.min(text.len())].lines().count().max(1));
+        // An unknown key's span covers its whole table: point at the key itself.
+        if let (Some(at), Some(key)) = (
+            line,
+            message
+                .strip_prefix("unknown field `")
+                .and_then(|m| m.split('`').next()),
+        ) {
+            line = text
+                .lines()
+                .enumerate()
+                .skip(at - 1)
+                .find(|(_, l)| l.split('=').next().is_some_and(|k| k.trim() == key))
+                .map(|(i, _)| i + 1)
+                .or(line);
+        }
+        // Name the key of the line when the message does not.
+        let key = line
+            .and_then(|l| text.lines().nth(l - 1))
+            .and_then(|l| l.split_once('='))
+            .map(|(k, _)| k.trim())
+            .filter(|k| !k.is_empty() && !k.starts_with('[') && !message.contains('`'));
+        let message = match key {
+            Some(k) => format!("`{k}`: {message}"),
+            None => message,
+        };
         match line {
             Some(line) => invalid(path, format!("line {line}: {message}")),
             None => invalid(path, message),

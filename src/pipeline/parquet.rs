@@ -165,6 +165,7 @@ pub fn table_from_parquet(bytes: &[u8]) -> Result<Table, String> {
         .key_value_metadata()
         .iter()
         .flatten()
+        .filter(|kv| !kv.key.starts_with("ARROW:")) // the writer's own schema copy
         .map(|kv| (kv.key.clone(), kv.value.clone().unwrap_or_default()))
         .collect();
     let df = reader.finish().map_err(flat)?;
@@ -359,5 +360,45 @@ fn polars_error(path: &Path, e: PolarsError) -> InputError {
             "not a readable Parquet file: {}",
             e.to_string().replace('\n', " ")
         ),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_column_type_round_trips_and_polars_reads_it() {
+        let t = Table::default()
+            .with("a_m", ColumnData::F64(vec![0.1, -0.0, f64::MAX, 1e-300]))
+            .with(
+                "b_m",
+                ColumnData::OptF64(vec![Some(1.5), None, Some(f64::MIN_POSITIVE), None]),
+            )
+            .with("n", ColumnData::U32(vec![0, 1, u32::MAX, 7]))
+            .with(
+                "s",
+                ColumnData::Str(vec![
+                    "straight".into(),
+                    "".into(),
+                    "é × ü".into(),
+                    "x".into(),
+                ]),
+            )
+            .with("flag", ColumnData::Bool(vec![true, false, false, true]))
+            .meta("ackertrack.key", "abc")
+            .meta("note", "two words");
+        let bytes = table_to_parquet(&t).unwrap();
+        let back = table_from_parquet(&bytes).unwrap();
+        assert_eq!(back, t);
+        // Bit patterns survive (-0.0 included).
+        assert_eq!(back.f64s("a_m").unwrap()[1].to_bits(), (-0.0f64).to_bits());
+        // polars' own reader, on the same bytes.
+        let df = ParquetReader::new(Cursor::new(&bytes)).finish().unwrap();
+        assert_eq!(df.height(), 4);
+        assert_eq!(df.column("b_m").unwrap().null_count(), 2);
+        assert_eq!(df.column("n").unwrap().dtype(), &DataType::UInt32);
+        assert_eq!(df.column("s").unwrap().str().unwrap().get(2), Some("é × ü"));
+        assert!(table_from_parquet(&bytes[..bytes.len() / 2]).is_err());
     }
 }

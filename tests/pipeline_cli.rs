@@ -1,0 +1,320 @@
+//! `run`, `cache`, `explain`: the pipelines and their cache, on scratch cache folders.
+
+use crate::common::{f, root, scratch};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+fn cmd(cache: &Path, pipelines: &Path, args: &[&str]) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_ackertrack"));
+    c.args(args)
+        .arg("--cache-dir")
+        .arg(cache)
+        .arg("--pipelines-dir")
+        .arg(pipelines)
+        .current_dir(root())
+        .env_remove("ACKERTRACK_DATA")
+        .env_remove("ACKERTRACK_CACHE");
+    c
+}
+
+fn out(cache: &Path, pipelines: &Path, args: &[&str]) -> Output {
+    cmd(cache, pipelines, args)
+        .output()
+        .expect("the binary runs")
+}
+
+/// `run --format json` in the scratch cache: (summary rows, stage records, stderr).
+fn run_json(cache: &Path, pipelines: &Path, extra: &[&str]) -> (serde_json::Value, String) {
+    let mut args = vec!["run", "--format", "json"];
+    args.extend(extra);
+    let o = out(cache, pipelines, &args);
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(o.status.success(), "run failed: {err}");
+    (serde_json::from_slice(&o.stdout).expect("JSON"), err)
+}
+
+fn bundled() -> PathBuf {
+    root().join("pipelines")
+}
+
+fn statuses(v: &serde_json::Value) -> Vec<(String, String)> {
+    v["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| {
+            (
+                s["stage"].as_str().unwrap().to_string(),
+                s["status"].as_str().unwrap().to_string(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn the_main_job_runs_every_pipeline_and_a_rerun_computes_nothing() {
+    let cache = scratch("main-job");
+    let (cold, _) = run_json(&cache, &bundled(), &[]);
+    let rows = cold["rows"].as_array().unwrap();
+    let venues = ackertrack::pipeline::venue_names(&root().join("tracks")).len();
+    // One row per single-venue pipeline, and the batch: every venue plus its season row.
+    let pipelines = std::fs::read_dir(bundled()).unwrap().count();
+    assert_eq!(rows.len(), (pipelines - 1) + venues + 1, "{cold}");
+    for r in rows {
+        let (r3, aa) = (f(r, "r3_m"), f(r, "aa_deg"));
+        assert!(r3 > 0.0 && r3 < 0.6255 && aa > 0.0 && aa < 90.0, "{r}");
+        assert!((f(r, "r2_m") - (0.6255 - r3) / (2.0 * aa.to_radians().sin())).abs() < 1e-9);
+        assert!(f(r, "mpg_lost") >= 0.0);
+        let near = r["near_r3_m"].as_array().unwrap();
+        assert!(near[0].as_f64().unwrap() <= r3 + 1e-12 && r3 <= near[1].as_f64().unwrap() + 1e-12);
+    }
+    // The season design loses, on average, at least as much as each venue's own optimum.
+    let season = rows
+        .iter()
+        .find(|r| r["pipeline"] == "season" && r["venue"] == "season")
+        .expect("a season row");
+    let own: Vec<f64> = rows
+        .iter()
+        .filter(|r| r["pipeline"] == "season" && r["venue"] != "season")
+        .map(|r| f(r, "mpg_lost"))
+        .collect();
+    assert_eq!(own.len(), venues);
+    let mean = own.iter().sum::<f64>() / own.len() as f64;
+    assert!(f(season, "mpg_lost") >= mean - 1e-9, "{season} vs {mean}");
+    assert!(statuses(&cold).iter().any(|s| s.1 == "computed"));
+    // Nothing changed: nothing is computed, and the answer is the same.
+    let (warm, _) = run_json(&cache, &bundled(), &[]);
+    assert_eq!(warm["rows"], cold["rows"]);
+    let st = statuses(&warm);
+    assert!(st.iter().all(|s| s.1 == "cached"), "{st:?}");
+    assert!(st.iter().all(|s| s.0 == "summary"), "{st:?}");
+    // --force computes everything again, to the same bits.
+    let (forced, _) = run_json(&cache, &bundled(), &["--force"]);
+    assert_eq!(forced["rows"], cold["rows"]);
+    assert!(statuses(&forced).iter().all(|s| s.1 == "computed"));
+}
+
+/// A scratch pipelines folder with one pipeline of the given text.
+fn one_pipeline(tag: &str, name: &str, text: &str) -> PathBuf {
+    let dir = scratch(&format!("pipes-{tag}"));
+    std::fs::write(dir.join(format!("{name}.toml")), text).unwrap();
+    dir
+}
+
+#[test]
+fn a_changed_parameter_reruns_its_stage_and_downstream_only() {
+    let cache = scratch("explain");
+    let pipes = one_pipeline(
+        "explain",
+        "p",
+        "venues = [\"monza\"]\nvehicles = [\"psu-2010\"]\n",
+    );
+    run_json(&cache, &pipes, &[]);
+    std::fs::write(
+        pipes.join("p.toml"),
+        "venues = [\"monza\"]\nvehicles = [\"psu-2010\"]\n[fit]\nnoise_m = 2.0\n",
+    )
+    .unwrap();
+    let o = out(&cache, &pipes, &["explain", "p", "--format", "json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let entry = |stage: &str| {
+        v["entries"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|e| e["stage"] == stage)
+            .unwrap()
+            .clone()
+    };
+    assert_eq!(entry("ingest")["reruns"], false, "{v}");
+    assert_eq!(entry("fit")["reruns"], true);
+    assert_eq!(entry("fit")["why"], "noise_m 1.0 → 2.0", "{v}");
+    assert_eq!(entry("weights")["why"], "input fit changed");
+    assert_eq!(entry("summary")["reruns"], true);
+    let (after, _) = run_json(&cache, &pipes, &[]);
+    let st = statuses(&after);
+    assert!(st.contains(&("ingest".into(), "cached".into())), "{st:?}");
+    assert!(st.contains(&("fit".into(), "computed".into())), "{st:?}");
+}
+
+#[test]
+fn a_corrupt_entry_is_reported_and_recomputed() {
+    let cache = scratch("corrupt");
+    let pipes = one_pipeline(
+        "corrupt",
+        "p",
+        "venues = [\"silesia-ring\"]\nvehicles = [\"psu-2010\"]\n",
+    );
+    let (clean, _) = run_json(&cache, &pipes, &[]);
+    // Truncate the fit entry and remove the summary so that the run needs the fit again.
+    let entries = |stage: &str| -> Vec<PathBuf> {
+        std::fs::read_dir(cache.join(stage))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .collect()
+    };
+    let fit = entries("fit")
+        .into_iter()
+        .find(|p| p.extension().unwrap() == "parquet")
+        .unwrap();
+    let bytes = std::fs::read(&fit).unwrap();
+    std::fs::write(&fit, &bytes[..bytes.len() / 3]).unwrap();
+    for p in entries("summary")
+        .into_iter()
+        .chain(entries("mileage"))
+        .chain(entries("weights"))
+    {
+        std::fs::remove_file(p).unwrap();
+    }
+    let v = out(&cache, &pipes, &["cache", "verify"]);
+    assert!(!v.status.success(), "verify must fail on a corrupt entry");
+    let (again, err) = run_json(&cache, &pipes, &[]);
+    assert!(
+        err.contains("truncated") && err.contains("recomputing"),
+        "{err}"
+    );
+    assert_eq!(again["rows"], clean["rows"]);
+    assert!(statuses(&again)
+        .iter()
+        .any(|s| s.0 == "fit" && s.1.starts_with("recomputed")));
+    let v = out(&cache, &pipes, &["cache", "verify"]);
+    assert!(v.status.success(), "{}", String::from_utf8_lossy(&v.stderr));
+}
+
+#[test]
+fn a_killed_run_leaves_a_cache_the_next_run_completes_identically() {
+    let pipes = bundled();
+    let reference = scratch("kill-ref");
+    let (want, _) = run_json(&reference, &pipes, &[]);
+    let cache = scratch("kill");
+    // Kill runs at different moments of their work, then finish once.
+    for delay_ms in [5u64, 20, 40, 70, 110, 160] {
+        let mut child = cmd(&cache, &pipes, &["run", "--force"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(delay_ms));
+        child.kill().unwrap(); // SIGKILL on Unix
+        child.wait().unwrap();
+    }
+    let (got, _) = run_json(&cache, &pipes, &[]);
+    assert_eq!(got["rows"], want["rows"]);
+    let v = out(&cache, &pipes, &["cache", "verify"]);
+    assert!(v.status.success(), "{}", String::from_utf8_lossy(&v.stdout));
+}
+
+#[test]
+fn two_runs_at_once_both_finish_with_the_same_answer() {
+    let cache = scratch("concurrent");
+    let pipes = bundled();
+    let spawn = || {
+        cmd(&cache, &pipes, &["run", "--format", "json"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let (a, b) = (spawn(), spawn());
+    let (a, b) = (a.wait_with_output().unwrap(), b.wait_with_output().unwrap());
+    assert!(a.status.success(), "{}", String::from_utf8_lossy(&a.stderr));
+    assert!(b.status.success(), "{}", String::from_utf8_lossy(&b.stderr));
+    let (va, vb): (serde_json::Value, serde_json::Value) = (
+        serde_json::from_slice(&a.stdout).unwrap(),
+        serde_json::from_slice(&b.stdout).unwrap(),
+    );
+    assert_eq!(va["rows"], vb["rows"]);
+}
+
+#[test]
+fn cache_files_open_in_polars_and_carry_their_key() {
+    use polars::prelude::*;
+    let cache = scratch("polars");
+    let pipes = one_pipeline(
+        "polars",
+        "p",
+        "venues = [\"monza\"]\nvehicles = [\"psu-2010\"]\n",
+    );
+    run_json(&cache, &pipes, &[]);
+    for (stage, columns) in [
+        ("ingest", vec!["lon_deg", "lat_deg", "x_m", "y_m", "s_m"]),
+        (
+            "fit",
+            vec!["kind", "radius_m", "radius_se_m", "length_m", "turn_deg"],
+        ),
+        ("weights", vec!["radius_m", "length_m", "weight", "bin"]),
+        (
+            "optimize",
+            vec!["r3_m", "aa_deg", "r2_m", "objective_value"],
+        ),
+        (
+            "mileage",
+            vec!["linkage", "mpg_lost", "mpg_lost_lo", "mpg_per_mm_r3"],
+        ),
+        (
+            "summary",
+            vec!["venue", "vehicle", "r3_m", "aa_deg", "mpg_lost"],
+        ),
+    ] {
+        let file = std::fs::read_dir(cache.join(stage))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .find(|p| p.extension().unwrap() == "parquet")
+            .unwrap();
+        let mut reader = ParquetReader::new(std::fs::File::open(&file).unwrap());
+        let key = reader
+            .get_metadata()
+            .unwrap()
+            .key_value_metadata()
+            .iter()
+            .flatten()
+            .find(|kv| kv.key == "ackertrack.key")
+            .and_then(|kv| kv.value.clone())
+            .unwrap();
+        assert_eq!(file.file_stem().unwrap().to_str().unwrap(), key);
+        let df = reader.finish().unwrap();
+        assert!(df.height() > 0, "{stage}");
+        for c in columns {
+            assert!(df.column(c).is_ok(), "{stage} lacks {c}");
+        }
+    }
+}
+
+#[test]
+fn pipeline_errors_name_the_file_the_line_and_the_key() {
+    let cache = scratch("bad-pipes");
+    for (text, want) in [
+        (
+            "venues = [\"monza\"]\nvehicles = [\"psu-2010\"]\n[fit]\nnoise = 1\n",
+            "line 4",
+        ),
+        (
+            "venues = [\"monza\"]\nvehicles = [\"psu-2010\"]\n[fit]\nnoise_m = -1\n",
+            "line 4: `fit.noise_m` must be a positive number",
+        ),
+        (
+            "venues = [\"monza\"]\nvehicles = [\"psu-2010\"]\n[optimize]\nobjective = \"speed\"\n",
+            "line 4",
+        ),
+        (
+            "venues = [\"nowhere\"]\nvehicles = [\"psu-2010\"]\n",
+            "nowhere",
+        ),
+        ("vehicles = [\"psu-2010\"]\n", "venues"),
+    ] {
+        let pipes = one_pipeline("bad", "bad", text);
+        let o = out(&cache, &pipes, &["run"]);
+        assert!(!o.status.success(), "{text}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        let lines: Vec<&str> = err.lines().filter(|l| !l.starts_with("warning")).collect();
+        assert_eq!(lines.len(), 1, "{err}");
+        assert!(lines[0].contains("bad.toml"), "{err}");
+        assert!(lines[0].contains(want), "{want} not in {err}");
+        // Nothing was written.
+        assert!(
+            std::fs::read_dir(&cache).unwrap().next().is_none(),
+            "{text}"
+        );
+    }
+}
