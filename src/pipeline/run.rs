@@ -32,10 +32,37 @@ use crate::linkage::{optimize, DesignSpace, Linkage, Precision};
 use crate::mileage::{loss_interval, mileage_loss, sensitivity};
 use crate::vehicle::Vehicle;
 use crate::weights::Weights;
-use rayon::prelude::*;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::Mutex;
+
+/// `f` over `items` on one thread per core, in order. Plain threads pulling the next
+/// index, not rayon tasks: a rayon worker blocked inside polars' own pool steals more
+/// of our tasks onto its stack, and 500 venues of that overflow it.
+fn par_map<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(items.len().max(1));
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<R>>> = Mutex::new((0..items.len()).map(|_| None).collect());
+    std::thread::scope(|scope| {
+        for _ in 0..threads {
+            scope.spawn(|| loop {
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                let Some(item) = items.get(i) else { break };
+                let r = f(item);
+                results.lock().expect("not poisoned")[i] = Some(r);
+            });
+        }
+    });
+    results
+        .into_inner()
+        .expect("not poisoned")
+        .into_iter()
+        .map(|r| r.expect("every item was mapped"))
+        .collect()
+}
 
 /// Stage versions: bump one when its code changes what it computes.
 pub const STAGE_VERSIONS: [(&str, u32); 7] = [
@@ -181,10 +208,8 @@ fn objective_kind(p: &Pipeline) -> ObjectiveKind {
 
 /// Computes every key of `pipeline`: reads its venues' traces and its vehicles.
 pub fn plan(ctx: &Context, pipeline: &Pipeline) -> Result<Plan, RunError> {
-    let venues = pipeline
-        .venues
-        .par_iter()
-        .map(|name| venue_keys(ctx, pipeline, name))
+    let venues = par_map(&pipeline.venues, |name| venue_keys(ctx, pipeline, name))
+        .into_iter()
         .collect::<Result<Vec<_>, _>>()?;
     let vehicles = pipeline
         .vehicles
@@ -414,14 +439,13 @@ pub fn execute(ctx: &Context, plan: &Plan) -> Result<RunReport, RunError> {
         })?;
         weights_from(&t).map_err(bad_entry("weights", label))
     };
-    let prepared: BTreeMap<usize, Weights> = needed
-        .par_iter()
-        .map(|&vi| {
-            let w = venue_weights(vi);
-            (ctx.tick)(units);
-            w.map(|w| (vi, w))
-        })
-        .collect::<Result<_, _>>()?;
+    let prepared: BTreeMap<usize, Weights> = par_map(&needed, |&vi| {
+        let w = venue_weights(vi);
+        (ctx.tick)(units);
+        w.map(|w| (vi, w))
+    })
+    .into_iter()
+    .collect::<Result<_, _>>()?;
     let weights_of = |vi: usize| -> Result<Weights, RunError> {
         match prepared.get(&vi) {
             Some(w) => Ok(w.clone()),
@@ -436,10 +460,7 @@ pub fn execute(ctx: &Context, plan: &Plan) -> Result<RunReport, RunError> {
         grid: p.grid,
         ..Precision::default()
     };
-    let mileage_tables: Vec<Table> = plan
-        .pairs
-        .par_iter()
-        .map(|(vi, ci, opt, mil)| {
+    let mileage_tables: Vec<Table> = par_map(&plan.pairs, |(vi, ci, opt, mil)| {
             let (venue, car) = (&plan.venues[*vi], &plan.vehicles[*ci]);
             let label = format!("{} × {}", venue.name, car.name);
             let t = rec.get(mil, &label, || {
@@ -463,6 +484,7 @@ pub fn execute(ctx: &Context, plan: &Plan) -> Result<RunReport, RunError> {
             (ctx.tick)(units);
             Ok(t)
         })
+        .into_iter()
         .collect::<Result<_, RunError>>()?;
     let season_tables: Vec<Table> = plan
         .seasons
