@@ -54,7 +54,11 @@ fn warm_rerun_bundled(bencher: divan::Bencher) {
 /// 500 synthetic venues, two vehicles and a batch pipeline over all of them.
 fn batch_fixture() -> (PathBuf, PathBuf, PathBuf) {
     let base = scratch("batch");
-    let (tracks, data, pipes) = (base.join("tracks"), base.join("data"), base.join("pipelines"));
+    let (tracks, data, pipes) = (
+        base.join("tracks"),
+        base.join("data"),
+        base.join("pipelines"),
+    );
     let mut rng = Rng::new(2026);
     for i in 0..500 {
         let dir = tracks.join(format!("venue-{i:03}"));

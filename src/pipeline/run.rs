@@ -461,31 +461,31 @@ pub fn execute(ctx: &Context, plan: &Plan) -> Result<RunReport, RunError> {
         ..Precision::default()
     };
     let mileage_tables: Vec<Table> = par_map(&plan.pairs, |(vi, ci, opt, mil)| {
-            let (venue, car) = (&plan.venues[*vi], &plan.vehicles[*ci]);
-            let label = format!("{} × {}", venue.name, car.name);
-            let t = rec.get(mil, &label, || {
-                let w = weights_of(*vi)?;
-                let v = &car.vehicle;
-                let o = rec.get(opt, &label, || {
-                    let f = objective(v, kind, common_sweep(v), Some(&w), p.model);
-                    let best = optimize(
-                        &v.chassis,
-                        DesignSpace::for_chassis(&v.chassis),
-                        v.constraints(),
-                        precision,
-                        &*f,
-                    )
-                    .map_err(|e| RunError(format!("optimizing {label}: {e}")))?;
-                    Ok(optimum_table(&best, kind))
-                })?;
-                let (l, _) = optimum_from(&o, v).map_err(bad_entry("optimize", &label))?;
-                Ok(with_optimum_meta(mileage_table(v, &l, &w, p)?, &o))
+        let (venue, car) = (&plan.venues[*vi], &plan.vehicles[*ci]);
+        let label = format!("{} × {}", venue.name, car.name);
+        let t = rec.get(mil, &label, || {
+            let w = weights_of(*vi)?;
+            let v = &car.vehicle;
+            let o = rec.get(opt, &label, || {
+                let f = objective(v, kind, common_sweep(v), Some(&w), p.model);
+                let best = optimize(
+                    &v.chassis,
+                    DesignSpace::for_chassis(&v.chassis),
+                    v.constraints(),
+                    precision,
+                    &*f,
+                )
+                .map_err(|e| RunError(format!("optimizing {label}: {e}")))?;
+                Ok(optimum_table(&best, kind))
             })?;
-            (ctx.tick)(units);
-            Ok(t)
-        })
-        .into_iter()
-        .collect::<Result<_, RunError>>()?;
+            let (l, _) = optimum_from(&o, v).map_err(bad_entry("optimize", &label))?;
+            Ok(with_optimum_meta(mileage_table(v, &l, &w, p)?, &o))
+        })?;
+        (ctx.tick)(units);
+        Ok(t)
+    })
+    .into_iter()
+    .collect::<Result<_, RunError>>()?;
     let season_tables: Vec<Table> = plan
         .seasons
         .iter()
