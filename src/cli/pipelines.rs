@@ -2,7 +2,7 @@
 
 use super::format::{num, Render};
 use ackertrack::pipeline::cache::Cache;
-use ackertrack::pipeline::run::{execute, explain, plan, Context, Plan, RunReport};
+use ackertrack::pipeline::run::{execute, explain, plan, Context, Plan, RunReport, SummaryRow};
 use ackertrack::pipeline::spec::{load_pipeline, pipeline_files, Pipeline};
 use ackertrack::pipeline::venue_names;
 use anyhow::{bail, Result};
@@ -64,25 +64,6 @@ fn context<'a>(
 }
 
 #[derive(Serialize)]
-pub struct RowOut {
-    pub pipeline: String,
-    pub venue: String,
-    pub vehicle: String,
-    pub objective: String,
-    pub objective_value: f64,
-    pub r3_m: f64,
-    pub aa_deg: f64,
-    pub r2_m: f64,
-    pub mpg_lost: f64,
-    pub mpg_lost_interval: Option<[f64; 2]>,
-    pub current_mpg_lost: Option<f64>,
-    pub near_r3_m: [f64; 2],
-    pub near_aa_deg: [f64; 2],
-    pub mpg_per_mm_r3: Option<f64>,
-    pub mpg_per_deg_aa: Option<f64>,
-}
-
-#[derive(Serialize)]
 pub struct StageOut {
     pub pipeline: String,
     pub stage: String,
@@ -92,7 +73,7 @@ pub struct StageOut {
 
 #[derive(Serialize)]
 pub struct RunOut {
-    pub rows: Vec<RowOut>,
+    pub rows: Vec<SummaryRow>,
     pub stages: Vec<StageOut>,
 }
 
@@ -131,10 +112,10 @@ impl Render for RunOut {
                         format!("{:.4}", r.r2_m),
                         format!("{:.3}", r.mpg_lost),
                         r.mpg_lost_interval
-                            .map_or("-".into(), |i| format!("{:.2}-{:.2}", i[0], i[1])),
+                            .map_or("-".into(), |i| format!("{:.2}-{:.2}", i.0, i.1)),
                         num(r.current_mpg_lost, 3),
-                        format!("{:.4}-{:.4}", r.near_r3_m[0], r.near_r3_m[1]),
-                        format!("{:.2}-{:.2}", r.near_aa_deg[0], r.near_aa_deg[1]),
+                        format!("{:.4}-{:.4}", r.near_r3_m.0, r.near_r3_m.1),
+                        format!("{:.2}-{:.2}", r.near_aa_deg.0, r.near_aa_deg.1),
                         num(r.mpg_per_mm_r3, 4),
                         num(r.mpg_per_deg_aa, 4),
                     ]
@@ -197,25 +178,7 @@ pub fn run(dirs: &Dirs, names: &[String], force: bool) -> Result<RunOut> {
         bar.set_position(0);
         let report = execute(&ctx, &plan(&ctx, p)?)?;
         bar.suspend(|| eprintln!("{}", stage_line(&report)));
-        for r in report.rows {
-            out.rows.push(RowOut {
-                pipeline: r.pipeline,
-                venue: r.venue,
-                vehicle: r.vehicle,
-                objective: r.objective,
-                objective_value: r.objective_value,
-                r3_m: r.r3_m,
-                aa_deg: r.aa_deg,
-                r2_m: r.r2_m,
-                mpg_lost: r.mpg_lost,
-                mpg_lost_interval: r.mpg_lost_interval.map(|i| [i.0, i.1]),
-                current_mpg_lost: r.current_mpg_lost,
-                near_r3_m: [r.near_r3_m.0, r.near_r3_m.1],
-                near_aa_deg: [r.near_aa_deg.0, r.near_aa_deg.1],
-                mpg_per_mm_r3: r.mpg_per_mm_r3,
-                mpg_per_deg_aa: r.mpg_per_deg_aa,
-            });
-        }
+        out.rows.extend(report.rows);
         for s in report.stages {
             out.stages.push(StageOut {
                 pipeline: p.name.clone(),

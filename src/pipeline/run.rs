@@ -128,7 +128,8 @@ pub struct StageRecord {
 }
 
 /// One row of a summary: a venue × vehicle, or a vehicle's season design (venue `season`).
-#[derive(Clone, Debug, PartialEq)]
+/// An output record (serialised by the CLI), not a core type.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct SummaryRow {
     /// Pipeline.
     pub pipeline: String,
@@ -468,15 +469,10 @@ pub fn execute(ctx: &Context, plan: &Plan) -> Result<RunReport, RunError> {
             let v = &car.vehicle;
             let o = rec.get(opt, &label, || {
                 let f = objective(v, kind, common_sweep(v), Some(&w), p.model);
-                let best = optimize(
-                    &v.chassis,
-                    DesignSpace::for_chassis(&v.chassis),
-                    v.constraints(),
-                    precision,
-                    &*f,
-                )
-                .map_err(|e| RunError(format!("optimizing {label}: {e}")))?;
-                Ok(optimum_table(&best, kind))
+                Ok(optimum_table(
+                    &best_design(v, &*f, precision, &label)?,
+                    kind,
+                ))
             })?;
             let (l, _) = optimum_from(&o, v).map_err(bad_entry("optimize", &label))?;
             Ok(with_optimum_meta(mileage_table(v, &l, &w, p)?, &o))
@@ -504,14 +500,7 @@ pub fn execute(ctx: &Context, plan: &Plan) -> Result<RunReport, RunError> {
                     .collect::<Result<_, RunError>>()?;
                 let v = &car.vehicle;
                 let f = season_objective(v, kind, common_sweep(v), &events, p.model);
-                let best = optimize(
-                    &v.chassis,
-                    DesignSpace::for_chassis(&v.chassis),
-                    v.constraints(),
-                    precision,
-                    &*f,
-                )
-                .map_err(|e| RunError(format!("optimizing {label}: {e}")))?;
+                let best = best_design(v, &*f, precision, &label)?;
                 season_table(v, &best, kind, &events, &plan.venues, p)
             })?;
             (ctx.tick)(units);
@@ -550,6 +539,23 @@ pub fn execute(ctx: &Context, plan: &Plan) -> Result<RunReport, RunError> {
         rows,
         stages,
     })
+}
+
+/// The best design for `vehicle` in its default design space and constraints.
+fn best_design(
+    vehicle: &Vehicle,
+    f: &crate::linkage::Objective,
+    precision: Precision,
+    label: &str,
+) -> Result<crate::linkage::Optimum, RunError> {
+    optimize(
+        &vehicle.chassis,
+        DesignSpace::for_chassis(&vehicle.chassis),
+        vehicle.constraints(),
+        precision,
+        f,
+    )
+    .map_err(|e| RunError(format!("optimizing {label}: {e}")))
 }
 
 /// The optimum: one row of `r3_m`, `aa_deg`, `r2_m`, `objective_value` (edge units),
