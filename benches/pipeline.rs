@@ -4,7 +4,8 @@
 //!   changed. Goal: under 0.3 s in total.
 //! * `batch_500_venues_2_vehicles`: a cold run (empty cache) of one batch pipeline over
 //!   500 generated venues × 2 vehicles, with a season optimum per vehicle. Goal: under
-//!   30 s on this machine (2 cores).
+//!   30 s on this machine (2 cores). Its report is off (`[report] enabled = false`): the
+//!   figures of 1000 pairs are not what this measures.
 //!
 //! Run with `cargo bench --bench pipeline`.
 
@@ -90,7 +91,7 @@ fn batch_fixture() -> (PathBuf, PathBuf, PathBuf) {
     std::fs::create_dir_all(&pipes).unwrap();
     std::fs::write(
         pipes.join("batch.toml"),
-        "venues = [\"*\"]\nvehicles = [\"psu-2010\", \"wide\"]\n[season]\n",
+        "venues = [\"*\"]\nvehicles = [\"psu-2010\", \"wide\"]\n[season]\n[report]\nenabled = false\n",
     )
     .unwrap();
     (tracks, data, pipes)

@@ -27,6 +27,7 @@ pub mod fit;
 pub mod linkage;
 pub mod mileage;
 pub mod pipeline;
+pub mod report;
 pub mod rng;
 pub mod synthetic;
 pub mod tire;

@@ -388,8 +388,11 @@ fn venue_add_copies_refuses_to_overwrite_and_writes_nothing_on_bad_input() {
         pd,
         "--cache-dir",
         cache.to_str().unwrap(),
+        "--reports-dir",
+        cache.join("reports").to_str().unwrap(),
     ]);
     assert_eq!(r["rows"][0]["venue"], "spa", "{r}");
+    assert!(cache.join("reports/spa/index.html").is_file());
     assert_eq!(r["rows"][0]["vehicle"], "Penn State 2010", "{r}");
     let e = fails(&[
         "venue",

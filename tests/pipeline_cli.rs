@@ -11,10 +11,17 @@ fn cmd(cache: &Path, pipelines: &Path, args: &[&str]) -> Command {
         .arg(cache)
         .arg("--pipelines-dir")
         .arg(pipelines)
+        .arg("--reports-dir")
+        .arg(reports_of(cache))
         .current_dir(root())
         .env_remove("ACKERTRACK_DATA")
         .env_remove("ACKERTRACK_CACHE");
     c
+}
+
+/// Each test's reports, beside its cache.
+fn reports_of(cache: &Path) -> PathBuf {
+    cache.with_extension("reports")
 }
 
 fn out(cache: &Path, pipelines: &Path, args: &[&str]) -> Output {
@@ -317,4 +324,161 @@ fn pipeline_errors_name_the_file_the_line_and_the_key() {
             "{text}"
         );
     }
+}
+
+/// Every `src`/`href` of a page.
+fn links(html: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    for attr in ["src=\"", "href=\""] {
+        let mut rest = html;
+        while let Some(i) = rest.find(attr) {
+            rest = &rest[i + attr.len()..];
+            let end = rest.find('"').unwrap();
+            out.push(rest[..end].to_string());
+            rest = &rest[end..];
+        }
+    }
+    out
+}
+
+/// Text of every `<text>` element of an SVG, and the number of drawn shapes; fails
+/// unless the SVG parses as XML.
+fn svg_contents(svg: &str) -> (String, usize) {
+    use quick_xml::events::Event;
+    let mut reader = quick_xml::Reader::from_str(svg);
+    let (mut text, mut shapes, mut in_text) = (String::new(), 0, false);
+    loop {
+        match reader.read_event().expect("the SVG is well-formed XML") {
+            Event::Start(e) | Event::Empty(e) => {
+                let n = e.local_name().as_ref().to_string();
+                if n == "text" {
+                    in_text = true;
+                }
+                if matches!(
+                    n.as_str(),
+                    "polyline" | "path" | "rect" | "circle" | "polygon" | "line"
+                ) {
+                    shapes += 1;
+                }
+            }
+            Event::Text(t) if in_text => {
+                text.push_str(&t.xml10_content());
+                text.push('\n');
+            }
+            Event::End(e) if e.local_name().as_ref() == "text" => in_text = false,
+            Event::Eof => break,
+            _ => {}
+        }
+    }
+    (text, shapes)
+}
+
+#[test]
+fn every_figure_renders_for_every_bundled_venue_and_the_page_links_only_real_files() {
+    let cache = scratch("report");
+    let (v, _) = run_json(&cache, &bundled(), &[]);
+    let reports = reports_of(&cache);
+    let venues = ackertrack::pipeline::venue_names(&root().join("tracks"));
+    let figures = [
+        (
+            "map",
+            vec![
+                "east (m)",
+                "north (m)",
+                "N",
+                "arc radius (m)",
+                "traced vertices",
+            ],
+        ),
+        (
+            "weights",
+            vec!["share of the lap (%)", "turn radius bin", "straight"],
+        ),
+        (
+            "angles",
+            vec![
+                "turn radius (m, log scale)",
+                "inside-wheel angle (deg)",
+                "ideal (Ackermann)",
+                "four-bar: optimum",
+            ],
+        ),
+        (
+            "area",
+            vec![
+                "tie-rod length R3 (m)",
+                "Ackermann angle AA (deg)",
+                "deg·m",
+                "valley: best AA per R3",
+                "linear fit",
+            ],
+        ),
+        (
+            "track",
+            vec![
+                "tie-rod length R3 (m)",
+                "Ackermann angle AA (deg)",
+                "near-optimal (within 1 %)",
+            ],
+        ),
+        ("mileage", vec!["MPG", "optimum (pipeline objective)"]),
+        (
+            "sensitivity",
+            vec![
+                "tie-rod length error (mm)",
+                "Ackermann-angle error (deg)",
+                "mileage lost (MPG)",
+            ],
+        ),
+    ];
+    for venue in &venues {
+        let dir = reports.join(venue);
+        let html = std::fs::read_to_string(dir.join("index.html")).unwrap();
+        let refs = links(&html);
+        assert!(!refs.is_empty());
+        for r in &refs {
+            assert!(!r.contains("://"), "{venue}: a network link {r}");
+            assert!(dir.join(r).is_file(), "{venue}: {r} does not exist");
+        }
+        for (fig, labels) in &figures {
+            let stem = format!("{venue}-penn-state-2010-{fig}");
+            assert!(
+                refs.contains(&format!("{stem}.svg")),
+                "{venue}: page lacks {fig}"
+            );
+            let (text, shapes) =
+                svg_contents(&std::fs::read_to_string(dir.join(format!("{stem}.svg"))).unwrap());
+            for l in labels {
+                assert!(text.contains(l), "{venue} {fig}: no `{l}` in {text}");
+            }
+            assert!(shapes > 20, "{venue} {fig}: only {shapes} shapes");
+            let png = std::fs::File::open(dir.join(format!("{stem}.png"))).unwrap();
+            let info = png::Decoder::new(std::io::BufReader::new(png))
+                .read_info()
+                .unwrap();
+            assert_eq!(
+                (info.info().width, info.info().height),
+                ackertrack::report::SIZE
+            );
+        }
+        // The summary table holds the run's numbers.
+        let row = v["rows"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["pipeline"] == venue.as_str())
+            .unwrap();
+        assert!(html.contains(&format!("{:.4}", f(row, "r3_m"))), "{venue}");
+    }
+    // The season report has every venue's figures.
+    let season = std::fs::read_to_string(reports.join("season/index.html")).unwrap();
+    for venue in &venues {
+        assert!(season.contains(&format!("{venue}-penn-state-2010-map.svg")));
+    }
+    // A deleted figure is noticed and the report written again.
+    let gone = reports.join("monza/monza-penn-state-2010-map.png");
+    std::fs::remove_file(&gone).unwrap();
+    let (again, _) = run_json(&cache, &bundled(), &[]);
+    assert!(gone.is_file());
+    assert!(statuses(&again).contains(&("report".into(), "computed".into())));
 }

@@ -54,6 +54,9 @@ pub struct Cli {
     /// The stage cache; `DATA_DIR/cache` by default [env: ACKERTRACK_CACHE]
     #[arg(long, global = true, env = "ACKERTRACK_CACHE")]
     cache_dir: Option<PathBuf>,
+    /// Where `run` writes each pipeline's report; `DATA_DIR/reports` by default [env: ACKERTRACK_REPORTS]
+    #[arg(long, global = true, env = "ACKERTRACK_REPORTS")]
+    reports_dir: Option<PathBuf>,
     /// Output format.
     #[arg(long, global = true, value_enum, default_value_t = Format::Table)]
     format: Format,
@@ -62,6 +65,12 @@ pub struct Cli {
 }
 
 impl Cli {
+    fn reports_root(&self) -> PathBuf {
+        self.reports_dir
+            .clone()
+            .unwrap_or_else(|| self.data_dir.join("reports"))
+    }
+
     fn dirs(&self) -> pipelines::Dirs<'_> {
         pipelines::Dirs {
             data: &self.data_dir,
@@ -71,6 +80,7 @@ impl Cli {
                 .cache_dir
                 .clone()
                 .unwrap_or_else(|| self.data_dir.join("cache")),
+            reports: Some((self.reports_root(), false)),
         }
     }
 }
@@ -103,6 +113,17 @@ enum Command {
     Cache(CacheCommand),
     /// Which stages of a pipeline the next run would compute, and why.
     Explain(ExplainArgs),
+    /// Run one pipeline and write its report (figures and index.html).
+    Report(ReportArgs),
+}
+
+#[derive(Args, Debug)]
+struct ReportArgs {
+    /// The pipeline: a name under `pipelines/` or a path.
+    pipeline: String,
+    /// The report's folder; `DATA_DIR/reports/PIPELINE/` by default.
+    #[arg(long)]
+    out: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -398,6 +419,19 @@ pub fn run(cli: Cli) -> Result<()> {
             &pipelines::run(&cli.dirs(), &a.pipelines, a.force)?,
             cli.format,
         )?,
+        Command::Report(a) => {
+            let mut dirs = cli.dirs();
+            if let Some(out) = &a.out {
+                dirs.reports = Some((out.clone(), true));
+            }
+            let out = pipelines::run(&dirs, std::slice::from_ref(&a.pipeline), false)?;
+            let dir = a
+                .out
+                .clone()
+                .unwrap_or_else(|| cli.reports_root().join(&out.names[0]));
+            eprintln!("report: {}", dir.join("index.html").display());
+            render(&out, cli.format)?
+        }
         Command::Explain(a) => render(
             &pipelines::explain_cmd(&cli.dirs(), &a.pipeline)?,
             cli.format,

@@ -18,6 +18,8 @@ pub struct Dirs<'a> {
     pub tracks: &'a Path,
     pub pipelines: &'a Path,
     pub cache: PathBuf,
+    /// Reports: `None` for no report stage; the flag puts it in the folder itself.
+    pub reports: Option<(PathBuf, bool)>,
 }
 
 /// The pipelines named (a name under `pipelines/` or a path), or all of them.
@@ -58,6 +60,8 @@ fn context<'a>(
         data_dir: dirs.data.to_path_buf(),
         cache: Cache::new(&dirs.cache),
         force,
+        reports_dir: dirs.reports.as_ref().map(|r| r.0.clone()),
+        report_exact: dirs.reports.as_ref().is_some_and(|r| r.1),
         warn,
         tick,
     }
@@ -73,6 +77,9 @@ pub struct StageOut {
 
 #[derive(Serialize)]
 pub struct RunOut {
+    /// The pipelines run, in order.
+    #[serde(skip)]
+    pub names: Vec<String>,
     pub rows: Vec<SummaryRow>,
     pub stages: Vec<StageOut>,
 }
@@ -170,6 +177,7 @@ pub fn run(dirs: &Dirs, names: &[String], force: bool) -> Result<RunOut> {
     };
     let ctx = context(dirs, force, &warn, &tick);
     let mut out = RunOut {
+        names: pipes.iter().map(|p| p.name.clone()).collect(),
         rows: Vec::new(),
         stages: Vec::new(),
     };

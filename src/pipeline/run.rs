@@ -65,7 +65,7 @@ fn par_map<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> 
 }
 
 /// Stage versions: bump one when its code changes what it computes.
-pub const STAGE_VERSIONS: [(&str, u32); 7] = [
+pub const STAGE_VERSIONS: [(&str, u32); 8] = [
     ("ingest", 1),
     ("fit", 1),
     ("weights", 1),
@@ -73,6 +73,7 @@ pub const STAGE_VERSIONS: [(&str, u32); 7] = [
     ("mileage", 1),
     ("season", 1),
     ("summary", 1),
+    ("report", 1),
 ];
 
 fn version(stage: &str) -> u32 {
@@ -110,6 +111,10 @@ pub struct Context<'a> {
     pub cache: Cache,
     /// Recompute everything.
     pub force: bool,
+    /// Where reports go (`DIR/PIPELINE/`); `None`: no report stage.
+    pub reports_dir: Option<PathBuf>,
+    /// The report goes into `reports_dir` itself, not a folder per pipeline.
+    pub report_exact: bool,
     /// Warnings and notes for the user (stderr).
     pub warn: &'a (dyn Fn(String) + Sync),
     /// Called once per finished unit of work, with the number of units in the run.
@@ -201,6 +206,8 @@ pub struct Plan {
     /// Per vehicle.
     seasons: Vec<KeyParts>,
     summary: KeyParts,
+    /// The report, unless the pipeline turns it off.
+    report: Option<KeyParts>,
 }
 
 fn objective_kind(p: &Pipeline) -> ObjectiveKind {
@@ -286,6 +293,21 @@ pub fn plan(ctx: &Context, pipeline: &Pipeline) -> Result<Plan, RunError> {
     for (ci, s) in seasons.iter().enumerate() {
         summary = summary.input(&format!("season:{}", vehicles[ci].name), &s.key());
     }
+    let report = pipeline.report.then(|| {
+        let mut k = KeyParts::new("report", version("report"))
+            .u64("grid", pipeline.report_grid as u64)
+            .input("summary", &summary.key());
+        for v in &venues {
+            k = k
+                .input(&format!("ingest:{}", v.name), &v.ingest.key())
+                .input(&format!("fit:{}", v.name), &v.fit.key())
+                .input(&format!("weights:{}", v.name), &v.weights.key());
+        }
+        for c in &vehicles {
+            k = k.input(&format!("vehicle:{}", c.name), &c.hash);
+        }
+        k
+    });
     Ok(Plan {
         pipeline: pipeline.clone(),
         venues,
@@ -293,6 +315,7 @@ pub fn plan(ctx: &Context, pipeline: &Pipeline) -> Result<Plan, RunError> {
         pairs,
         seasons,
         summary,
+        report,
     })
 }
 
@@ -377,7 +400,16 @@ pub fn execute(ctx: &Context, plan: &Plan) -> Result<RunReport, RunError> {
         records: Mutex::new(Vec::new()),
     };
     let units = 1 + plan.venues.len() + plan.pairs.len() + plan.seasons.len();
-    if !ctx.force {
+    let report_fresh = || match (&ctx.reports_dir, &plan.report) {
+        (Some(dir), Some(parts)) => ctx
+            .cache
+            .read(parts)
+            .ok()
+            .flatten()
+            .is_some_and(|t| report_on_disk(&report_dir(ctx, dir, &p.name), &t)),
+        _ => true,
+    };
+    if !ctx.force && report_fresh() {
         if let Ok(Some(t)) = ctx.cache.read(&plan.summary) {
             let rows = summary_from(&t).map_err(bad_entry("summary", &p.name))?;
             for _ in 0..units {
@@ -405,40 +437,47 @@ pub fn execute(ctx: &Context, plan: &Plan) -> Result<RunReport, RunError> {
                     .any(|(v, _, _, mil)| *v == vi && !ctx.cache.has(mil))
         })
         .collect();
+    let ingest_of = |vi: usize| -> Result<Table, RunError> {
+        let v = &plan.venues[vi];
+        rec.get(&v.ingest, &v.name, || {
+            let bytes = std::fs::read(&v.trace_path).map_err(|source| InputError::Read {
+                path: v.trace_path.clone(),
+                source,
+            })?;
+            let course = ingest(
+                &bytes,
+                v.format,
+                &IngestOptions {
+                    feature: v.feature.clone(),
+                    reverse: v.reverse,
+                },
+            )
+            .map_err(|e| RunError(format!("{}: {e}", v.trace_path.display())))?;
+            for w in &course.warnings {
+                (ctx.warn)(format!("warning: {}: {w}", v.trace_path.display()));
+            }
+            Ok(course_table(&course))
+        })
+    };
+    let fit_from = |vi: usize, course: &Table| -> Result<Table, RunError> {
+        let course = course_from(course).map_err(bad_entry("ingest", &plan.venues[vi].name))?;
+        Ok(fitted_table(&fit(&course, &p.fit)))
+    };
+    let weights_from_fit = |vi: usize, fitted: &Table| -> Result<Table, RunError> {
+        let v = &plan.venues[vi];
+        let fitted = fitted_from(fitted).map_err(bad_entry("fit", &v.name))?;
+        let w = Weights::from_fit(&fitted)
+            .map_err(|e| RunError(format!("{}: {e}", v.trace_path.display())))?;
+        Ok(weights_table(&w, &p.bins_m))
+    };
+    // Upstream entries are read only when the one below them is missing.
     let venue_weights = |vi: usize| -> Result<Weights, RunError> {
         let v = &plan.venues[vi];
-        let label = v.name.as_str();
-        let t = rec.get(&v.weights, label, || {
-            let fitted = rec.get(&v.fit, label, || {
-                let course = rec.get(&v.ingest, label, || {
-                    let bytes =
-                        std::fs::read(&v.trace_path).map_err(|source| InputError::Read {
-                            path: v.trace_path.clone(),
-                            source,
-                        })?;
-                    let course = ingest(
-                        &bytes,
-                        v.format,
-                        &IngestOptions {
-                            feature: v.feature.clone(),
-                            reverse: v.reverse,
-                        },
-                    )
-                    .map_err(|e| RunError(format!("{}: {e}", v.trace_path.display())))?;
-                    for w in &course.warnings {
-                        (ctx.warn)(format!("warning: {}: {w}", v.trace_path.display()));
-                    }
-                    Ok(course_table(&course))
-                })?;
-                let course = course_from(&course).map_err(bad_entry("ingest", label))?;
-                Ok(fitted_table(&fit(&course, &p.fit)))
-            })?;
-            let fitted = fitted_from(&fitted).map_err(bad_entry("fit", label))?;
-            let w = Weights::from_fit(&fitted)
-                .map_err(|e| RunError(format!("{}: {e}", v.trace_path.display())))?;
-            Ok(weights_table(&w, &p.bins_m))
+        let t = rec.get(&v.weights, &v.name, || {
+            let fitted = rec.get(&v.fit, &v.name, || fit_from(vi, &ingest_of(vi)?))?;
+            weights_from_fit(vi, &fitted)
         })?;
-        weights_from(&t).map_err(bad_entry("weights", label))
+        weights_from(&t).map_err(bad_entry("weights", &v.name))
     };
     let prepared: BTreeMap<usize, Weights> = par_map(&needed, |&vi| {
         let w = venue_weights(vi);
@@ -527,6 +566,92 @@ pub fn execute(ctx: &Context, plan: &Plan) -> Result<RunReport, RunError> {
     })?;
     (ctx.tick)(units);
     let rows = summary_from(&summary).map_err(bad_entry("summary", &p.name))?;
+    if let (Some(dir), Some(parts)) = (&ctx.reports_dir, &plan.report) {
+        let dir = report_dir(ctx, dir, &p.name);
+        let fresh = ctx
+            .cache
+            .read(parts)
+            .ok()
+            .flatten()
+            .filter(|t| report_on_disk(&dir, t));
+        if ctx.force || fresh.is_none() {
+            let (t, status) = ctx
+                .cache
+                .get_or_compute(parts, &p.name, true, ctx.warn, || {
+                    // Every venue's course, fit and weights, read (or computed) in turn.
+                    let venues = par_map(&(0..plan.venues.len()).collect::<Vec<_>>(), |&vi| {
+                        let v = &plan.venues[vi];
+                        let ing = ingest_of(vi)?;
+                        let fitted = rec.get(&v.fit, &v.name, || fit_from(vi, &ing))?;
+                        let w = rec.get(&v.weights, &v.name, || weights_from_fit(vi, &fitted))?;
+                        Ok((
+                            course_from(&ing).map_err(bad_entry("ingest", &v.name))?,
+                            fitted_from(&fitted).map_err(bad_entry("fit", &v.name))?,
+                            weights_from(&w).map_err(bad_entry("weights", &v.name))?,
+                        ))
+                    })
+                    .into_iter()
+                    .collect::<Result<Vec<_>, RunError>>()?;
+                    let pairs: Vec<crate::report::ReportPair> = plan
+                        .pairs
+                        .iter()
+                        .zip(&rows)
+                        .map(|((vi, ci, _, _), row)| {
+                            let v = &plan.vehicles[*ci].vehicle;
+                            let (course, fitted, weights) = &venues[*vi];
+                            let optimum = Linkage::from_tie_rod(
+                                v.chassis.track_m(),
+                                row.r3_m,
+                                row.aa_deg.to_radians(),
+                            )
+                            .map_err(|e| RunError(format!("summary of {}: {e}", p.name)))?;
+                            Ok(crate::report::ReportPair {
+                                inputs: crate::report::data::PairInputs {
+                                    venue: &plan.venues[*vi].name,
+                                    vehicle: v,
+                                    weights,
+                                    bins_m: &p.bins_m,
+                                    optimum,
+                                    near: (row.near_r3_m, row.near_aa_deg),
+                                    model: p.model,
+                                    grid: p.report_grid,
+                                },
+                                course,
+                                fitted,
+                            })
+                        })
+                        .collect::<Result<_, RunError>>()?;
+                    let written = crate::report::write_report(&dir, &p.name, &rows, &pairs)
+                        .map_err(RunError)?;
+                    Ok::<_, RunError>(
+                        Table::default()
+                            .with(
+                                "file",
+                                ColumnData::Str(written.iter().map(|w| w.file.clone()).collect()),
+                            )
+                            .with(
+                                "blake3",
+                                ColumnData::Str(written.iter().map(|w| w.blake3.clone()).collect()),
+                            ),
+                    )
+                })?;
+            let status = match status {
+                Status::Cached | Status::Shared if !report_on_disk(&dir, &t) => Status::Computed,
+                s => s,
+            };
+            rec.records.lock().expect("not poisoned").push(StageRecord {
+                stage: "report".into(),
+                label: p.name.clone(),
+                status,
+            });
+        } else {
+            rec.records.lock().expect("not poisoned").push(StageRecord {
+                stage: "report".into(),
+                label: p.name.clone(),
+                status: Status::Cached,
+            });
+        }
+    }
     let mut stages = rec.records.into_inner().expect("not poisoned");
     let order = |s: &str| STAGE_VERSIONS.iter().position(|v| v.0 == s).unwrap_or(99);
     stages.sort_by(|a, b| {
@@ -539,6 +664,25 @@ pub fn execute(ctx: &Context, plan: &Plan) -> Result<RunReport, RunError> {
         rows,
         stages,
     })
+}
+
+fn report_dir(ctx: &Context, dir: &std::path::Path, pipeline: &str) -> PathBuf {
+    if ctx.report_exact {
+        dir.to_path_buf()
+    } else {
+        dir.join(pipeline)
+    }
+}
+
+/// Whether every file a report entry lists is in `dir` with the same content.
+fn report_on_disk(dir: &std::path::Path, t: &Table) -> bool {
+    let (Ok(files), Ok(hashes)) = (t.strs("file"), t.strs("blake3")) else {
+        return false;
+    };
+    files
+        .iter()
+        .zip(&hashes)
+        .all(|(f, h)| std::fs::read(dir.join(f)).is_ok_and(|b| &content_hash(&b) == h))
 }
 
 /// The best design for `vehicle` in its default design space and constraints.
@@ -879,6 +1023,9 @@ impl Plan {
             out.push((s, format!("season × {}", self.vehicles[ci].name)));
         }
         out.push((&self.summary, self.pipeline.name.clone()));
+        if let Some(r) = &self.report {
+            out.push((r, self.pipeline.name.clone()));
+        }
         out
     }
 

@@ -22,6 +22,10 @@
 //!
 //! [season]                       # one linkage for all the venues (a team builds one car)
 //! event_weights = { silesia-ring = 2.0 }   # venues not named weigh 1
+//!
+//! [report]
+//! enabled = true                 # `run` writes data/reports/NAME/
+//! grid = 60                      # points per axis of the report's surfaces
 //! ```
 //!
 //! `[ingest]` takes no keys: how a venue's trace is read (feature, direction) is the
@@ -95,7 +99,10 @@ struct SeasonTable {
 
 #[derive(Deserialize, Default)]
 #[serde(deny_unknown_fields)]
-struct ReportTable {}
+struct ReportTable {
+    enabled: Option<bool>,
+    grid: Option<usize>,
+}
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -115,7 +122,6 @@ struct PipelineFile {
     mileage: MileageTable,
     season: Option<SeasonTable>,
     #[serde(default)]
-    #[allow(dead_code)]
     report: ReportTable,
 }
 
@@ -144,6 +150,10 @@ pub struct Pipeline {
     pub interval_seed: u64,
     /// Season event weights per venue (all venues), when a season optimum is wanted.
     pub season: Option<Vec<(String, f64)>>,
+    /// Whether `run` writes the report.
+    pub report: bool,
+    /// Grid points per axis of the report's surfaces.
+    pub report_grid: usize,
 }
 
 fn invalid(path: &Path, message: String) -> InputError {
@@ -271,7 +281,17 @@ pub fn load_pipeline(path: &Path, all_venues: &[String]) -> Result<Pipeline, Inp
             Some(weights)
         }
     };
+    let report_grid = f.report.grid.unwrap_or(60);
+    if !(8..=400).contains(&report_grid) {
+        return Err(bad(
+            Some("report"),
+            "grid",
+            format!("must be 8 to 400, not {report_grid}"),
+        ));
+    }
     Ok(Pipeline {
+        report: f.report.enabled.unwrap_or(true),
+        report_grid,
         name: path
             .file_stem()
             .and_then(|s| s.to_str())
