@@ -142,7 +142,7 @@ where
         )))?;
     }
     // North arrow (the projection's grid north is true north at its centre) and scale bar.
-    let (ax, ay) = (x1 - 0.06 * (x1 - x0), y1 - 0.16 * (y1 - y0));
+    let (ax, ay) = (x1 - 0.04 * (x1 - x0), y0 + 0.04 * (y1 - y0));
     let len = 0.08 * (y1 - y0);
     c.draw_series(std::iter::once(PathElement::new(
         vec![(ax, ay), (ax, ay + len)],
