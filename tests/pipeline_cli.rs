@@ -94,7 +94,7 @@ fn the_main_job_runs_every_pipeline_and_a_rerun_computes_nothing() {
     assert_eq!(warm["rows"], cold["rows"]);
     let st = statuses(&warm);
     assert!(st.iter().all(|s| s.1 == "cached"), "{st:?}");
-    assert!(st.iter().all(|s| s.0 == "summary"), "{st:?}");
+    assert!(st.iter().all(|s| s.0 == "summary" || s.0 == "report"), "{st:?}");
     // --force computes everything again, to the same bits.
     let (forced, _) = run_json(&cache, &bundled(), &["--force"]);
     assert_eq!(forced["rows"], cold["rows"]);

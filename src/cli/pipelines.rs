@@ -150,7 +150,7 @@ fn stage_line(r: &RunReport) -> String {
         })
         .collect();
     let mut line = format!("{}: {}", r.pipeline, parts.join(", "));
-    if r.stages.len() == 1 && r.stages[0].stage == "summary" {
+    if r.stages.iter().all(|s| s.stage == "summary" || s.stage == "report") {
         line.push_str(" (nothing upstream needed)");
     }
     line

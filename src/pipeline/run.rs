@@ -415,14 +415,22 @@ pub fn execute(ctx: &Context, plan: &Plan) -> Result<RunReport, RunError> {
             for _ in 0..units {
                 (ctx.tick)(units);
             }
+            let mut stages = vec![StageRecord {
+                stage: "summary".into(),
+                label: p.name.clone(),
+                status: Status::Cached,
+            }];
+            if ctx.reports_dir.is_some() && plan.report.is_some() {
+                stages.push(StageRecord {
+                    stage: "report".into(),
+                    label: p.name.clone(),
+                    status: Status::Cached,
+                });
+            }
             return Ok(RunReport {
                 pipeline: p.name.clone(),
                 rows,
-                stages: vec![StageRecord {
-                    stage: "summary".into(),
-                    label: p.name.clone(),
-                    status: Status::Cached,
-                }],
+                stages,
             });
         }
     }
