@@ -94,7 +94,10 @@ fn the_main_job_runs_every_pipeline_and_a_rerun_computes_nothing() {
     assert_eq!(warm["rows"], cold["rows"]);
     let st = statuses(&warm);
     assert!(st.iter().all(|s| s.1 == "cached"), "{st:?}");
-    assert!(st.iter().all(|s| s.0 == "summary" || s.0 == "report"), "{st:?}");
+    assert!(
+        st.iter().all(|s| s.0 == "summary" || s.0 == "report"),
+        "{st:?}"
+    );
     // --force computes everything again, to the same bits.
     let (forced, _) = run_json(&cache, &bundled(), &["--force"]);
     assert_eq!(forced["rows"], cold["rows"]);
@@ -481,4 +484,45 @@ fn every_figure_renders_for_every_bundled_venue_and_the_page_links_only_real_fil
     let (again, _) = run_json(&cache, &bundled(), &[]);
     assert!(gone.is_file());
     assert!(statuses(&again).contains(&("report".into(), "computed".into())));
+}
+
+#[test]
+fn a_vehicle_with_a_current_linkage_shows_it_in_the_summary_and_the_figures() {
+    let cache = scratch("current");
+    let data = scratch("current-data");
+    std::fs::create_dir_all(data.join("vehicles")).unwrap();
+    std::fs::create_dir_all(data.join("tires")).unwrap();
+    std::fs::copy(
+        root().join("data/tires/michelin-45-75r16.toml"),
+        data.join("tires/michelin-45-75r16.toml"),
+    )
+    .unwrap();
+    let psu = std::fs::read_to_string(root().join("data/vehicles/psu-2010.toml")).unwrap();
+    std::fs::write(
+        data.join("vehicles/with-current.toml"),
+        psu.replace("Penn State 2010", "With current")
+            + "\n[current_linkage]\nr3_m = 0.50\naa_deg = 14.0\n",
+    )
+    .unwrap();
+    let pipes = one_pipeline(
+        "current",
+        "p",
+        "venues = [\"silesia-ring\"]\nvehicles = [\"with-current\"]\n",
+    );
+    let (v, _) = run_json(&cache, &pipes, &["--data-dir", data.to_str().unwrap()]);
+    let row = &v["rows"][0];
+    // The current linkage loses more than the optimum.
+    assert!(f(row, "current_mpg_lost") > f(row, "mpg_lost"), "{row}");
+    let dir = reports_of(&cache).join("p");
+    let text = |fig: &str| {
+        svg_contents(
+            &std::fs::read_to_string(dir.join(format!("silesia-ring-with-current-{fig}.svg")))
+                .unwrap(),
+        )
+        .0
+    };
+    assert!(text("angles").contains("four-bar: current (R3 0.500 m, AA 14.00°)"));
+    for fig in ["area", "track", "mileage"] {
+        assert!(text(fig).contains("current R3 0.500 m, AA 14.00°"), "{fig}");
+    }
 }

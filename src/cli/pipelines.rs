@@ -150,7 +150,10 @@ fn stage_line(r: &RunReport) -> String {
         })
         .collect();
     let mut line = format!("{}: {}", r.pipeline, parts.join(", "));
-    if r.stages.iter().all(|s| s.stage == "summary" || s.stage == "report") {
+    if r.stages
+        .iter()
+        .all(|s| s.stage == "summary" || s.stage == "report")
+    {
         line.push_str(" (nothing upstream needed)");
     }
     line
