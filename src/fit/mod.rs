@@ -15,8 +15,8 @@
 //!    heading change is below `min_turn_deg` stay in the straights. A closed lap is cut
 //!    in the middle of its longest edge, so a turn across the start/finish line stays
 //!    one turn.
-//! 4. **Lines.** Each straight gets a total-least-squares line through its vertices.
-//! 5. **Arcs.** Each turn gets a geometric circle fit (Taubin start) through every
+//! 3. **Lines.** Each straight gets a total-least-squares line through its vertices.
+//! 4. **Arcs.** Each turn gets a geometric circle fit (Taubin start) through every
 //!    original vertex in its span, held tangent to the straights on either side
 //!    ([`circle::geometric`]), each tangency weighted by the inverse variance of its
 //!    line's offset where the arc meets it (a line of few vertices extrapolated far to
@@ -26,15 +26,21 @@
 //!    error comes from the fit's covariance, scaled by the arc's own scatter when it has
 //!    many residual degrees of freedom, else by the larger of that scatter and the lap's
 //!    pooled residual noise.
-//! 6. **Extents.** An arc runs between its tangent points on the neighbouring lines (or
+//! 5. **Extents.** An arc runs between its tangent points on the neighbouring lines (or
 //!    the middle of the edge to a neighbouring arc); straights fill the rest, so the
 //!    segments' lengths add up to the course length exactly.
 //!
-//! Clothoid-like transitions are not yet separated from the arcs and straights beside
-//! them: a transition's length is shared between its neighbours, and no segment has kind
-//! [`SegmentKind::Transition`] yet.
+//! 6. **Transitions.** A turn of 20–170° between two lines is also fitted as straight →
+//!    clothoid → arc → clothoid → straight (symmetric clothoids of length L, the lines
+//!    fixed; [`transition`]); the clothoids are kept when they lower the residual sum of
+//!    squares by more than `ln n` noise variances, and then take precedence over a
+//!    compound split unless two circles fit four times better. Each clothoid becomes a
+//!    [`SegmentKind::Transition`] whose `radius_m` is the radius it reaches.
+//!
+//! Hairpins (≥ 170°, near-parallel lines) are not given transitions.
 
 pub mod circle;
+pub mod transition;
 
 use crate::course::{dist, Course};
 use circle::{geometric, taubin, Line};
@@ -68,7 +74,8 @@ pub enum SegmentKind {
     Straight,
     /// A circular arc.
     Arc,
-    /// A curvature change between a straight and an arc (not produced yet; see the module docs).
+    /// A clothoid between a straight and an arc: curvature linear from 0 to 1/`radius_m`
+    /// (or back).
     Transition,
 }
 
@@ -90,7 +97,7 @@ pub struct Segment {
     pub kind: SegmentKind,
     /// Which way it turns (arcs; straights take the sign of their small net turn).
     pub direction: Direction,
-    /// Fitted radius (arcs), metres.
+    /// Fitted radius (arcs; for a transition, the radius it reaches), metres.
     pub radius_m: Option<f64>,
     /// Standard error of the radius (arcs), metres.
     pub radius_se_m: Option<f64>,
@@ -310,6 +317,11 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
             if lo2 <= hi2 {
                 pts.extend_from_slice(&w.pts[lo2..=hi2]);
             }
+            // The cut's point opens and closes the working polyline: count it once, or a
+            // straight drawn as the one cut edge gets a line through a single point.
+            if pts.len() >= 2 && dist(pts[0], pts[pts.len() - 1]) < 1e-9 {
+                pts.pop();
+            }
         }
         if pts.len() < 2 && !runs.is_empty() {
             // A straight drawn as one edge (or one vertex between two long edges): its
@@ -337,6 +349,8 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
         n_lines: usize,
         s_in: f64,
         s_out: f64,
+        /// Where the arc proper starts and ends, when clothoid transitions lead into it.
+        transition: Option<(f64, f64)>,
     }
     let mut arcs: Vec<ArcFit> = Vec::new();
     let mut sq = 0.0;
@@ -406,8 +420,87 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
             None if last + 1 < w.pts.len() => 0.5 * (w.s[last] + w.s[last + 1]),
             None => w.length_m,
         };
+        // Clothoid transitions, where they explain the turn significantly better.
+        let mut transition_fit: Option<(ArcFit, f64)> = None;
+        if let (Some(en), Some(ex)) = (entry, exit) {
+            let turn = run.turn.abs();
+            let lo = first.saturating_sub(1);
+            let hi = (last + 1).min(w.pts.len() - 1);
+            let stride = ((hi - lo + 1) / 24).max(1);
+            let near: Vec<[f64; 2]> = w.pts[lo..=hi].iter().step_by(stride).copied().collect();
+            // The curve turns as much as its two lines do (the run's own sum of vertex
+            // turns misses what lies beyond its end vertices).
+            let lines_turn = transition::deflection(&en, &ex, run.sign);
+            let plausible = (20f64.to_radians()..170f64.to_radians()).contains(&turn)
+                && (lines_turn - turn).abs() < 30f64.to_radians()
+                && circle.rms_m.is_finite()
+                && near.len() >= 4;
+            if let Some((plain, best)) = plausible
+                .then(|| {
+                    transition::fit_transition(
+                        &near,
+                        &en,
+                        &ex,
+                        run.sign,
+                        lines_turn,
+                        circle.radius_m,
+                    )
+                })
+                .flatten()
+            {
+                let n = near.len() as f64;
+                let gain = (plain.rss - best.rss) / (sigma * sigma);
+                let [p0, _, _, p3] = best.points;
+                let ends_in_order =
+                    w.project(p0, lo_edge, hi_edge) < w.project(p3, lo_edge, hi_edge);
+                if best.transition_m > 0.0
+                    && gain > TRANSITION_GAIN * n.ln().max(1.0)
+                    && ends_in_order
+                {
+                    let curv = transition::radius_curvature(
+                        &near,
+                        &en,
+                        &ex,
+                        run.sign,
+                        lines_turn,
+                        best.radius_m,
+                        best.transition_m,
+                    );
+                    let [p0, p1, p2, p3] = best.points;
+                    let at = |q| w.project(q, lo_edge, hi_edge);
+                    let (a0, a3) = (at(p0), at(p3));
+                    let (a1, a2) = (at(p1).clamp(a0, a3), at(p2).clamp(a0, a3));
+                    let dof_n = (near.len()).saturating_sub(2).max(1);
+                    let mut cov = [[f64::NAN; 3]; 3];
+                    cov[2][2] = if curv > 0.0 { 2.0 / curv } else { f64::NAN };
+                    transition_fit = Some((
+                        ArcFit {
+                            circle: circle::Circle {
+                                centre: best.centre,
+                                radius_m: best.radius_m,
+                                rms_m: (best.rss / dof_n as f64).sqrt(),
+                                unit_covariance: cov,
+                            },
+                            run: *run,
+                            run_index: k,
+                            n_points: near.len(),
+                            n_lines: 0,
+                            s_in: a0,
+                            s_out: a3,
+                            transition: Some((a1, a2.max(a1))),
+                        },
+                        best.rss,
+                    ));
+                }
+            }
+        }
         // A compound turn (two radii, one direction) fits two circles far better than one.
-        if let Some((q, c1, c2)) = split_compound(&pts, entry, exit, &circle, sigma) {
+        let compound = split_compound(&pts, entry, exit, &circle, sigma).filter(|(q, c1, c2)| {
+            // Unless clothoid transitions explain the turn nearly as well.
+            let rss = c1.rms_m.powi(2) * *q as f64 + c2.rms_m.powi(2) * (pts.len() - q) as f64;
+            transition_fit.as_ref().is_none_or(|t| rss < 0.25 * t.1)
+        });
+        if let Some((q, c1, c2)) = compound {
             let s_b = 0.5 * (w.s[lo_idx + q - 1] + w.s[lo_idx + q]);
             let share = q as f64 / pts.len() as f64;
             for (c, turn, a, b, n, l) in [
@@ -436,8 +529,13 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
                     n_lines: l,
                     s_in: a,
                     s_out: b,
+                    transition: None,
                 });
             }
+            continue;
+        }
+        if let Some((t, _)) = transition_fit {
+            arcs.push(t);
             continue;
         }
         arcs.push(ArcFit {
@@ -448,6 +546,7 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
             n_lines: tangents.len(),
             s_in,
             s_out,
+            transition: None,
         });
     }
     let pooled = if dof > 0 {
@@ -540,23 +639,52 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
             pooled
         };
         let se = (c.unit_covariance[2][2] * scale * scale).sqrt();
+        let direction = if a.run.sign > 0.0 {
+            Direction::Left
+        } else {
+            Direction::Right
+        };
+        // The lap's bookkeeping above may have moved the ends: keep the arc inside them.
+        let inner = a.transition.map(|(t_in, t_out)| {
+            let t_in = t_in.clamp(a.s_in, a.s_out);
+            (t_in, t_out.clamp(t_in, a.s_out))
+        });
+        let (arc_in, arc_out) = inner.unwrap_or((a.s_in, a.s_out));
+        if let Some((t_in, t_out)) = inner {
+            // The clothoids: each turns L/(2R), and the arc the rest.
+            let l_each = 0.5 * ((t_in - a.s_in) + (a.s_out - t_out));
+            let t_turn = a.run.sign * 0.5 * l_each / c.radius_m;
+            sweep = a.run.turn - 2.0 * t_turn;
+            for (from, to) in [(a.s_in, t_in), (t_out, a.s_out)] {
+                raw.push(Segment {
+                    index: 0,
+                    kind: SegmentKind::Transition,
+                    direction,
+                    radius_m: Some(c.radius_m),
+                    radius_se_m: None,
+                    centre: None,
+                    length_m: to - from,
+                    turn_rad: t_turn,
+                    start_m: from,
+                    end_m: to,
+                    rms_m: c.rms_m,
+                });
+            }
+        }
         raw.push(Segment {
             index: 0,
             kind: SegmentKind::Arc,
-            direction: if a.run.sign > 0.0 {
-                Direction::Left
-            } else {
-                Direction::Right
-            },
+            direction,
             radius_m: Some(c.radius_m),
             radius_se_m: se.is_finite().then_some(se),
             centre: Some(c.centre),
-            length_m: a.s_out - a.s_in,
+            length_m: arc_out - arc_in,
             turn_rad: sweep,
-            start_m: a.s_in,
-            end_m: a.s_out,
+            start_m: arc_in,
+            end_m: arc_out,
             rms_m: c.rms_m,
         });
+        raw.sort_by(|x, y| x.start_m.total_cmp(&y.start_m));
         cursor = a.s_out;
     }
     if w.length_m > cursor + 1e-9 || raw.is_empty() {
@@ -955,6 +1083,11 @@ fn initial_guess(pts: &[[f64; 2]], run: &Run, w: &Work, keep: &[usize]) -> ([f64
 
 /// No road a vehicle drives turns tighter than this; a fit below it is noise.
 const MIN_RADIUS_M: f64 = 3.0;
+
+/// Clothoid transitions are kept when they lower the turn's residual sum of squares by
+/// more than this many times `ln(n)` noise variances (a BIC-like penalty for the extra
+/// parameter).
+const TRANSITION_GAIN: f64 = 1.0;
 
 fn fit_circle(pts: &[[f64; 2]], lines: &[Line], guess: ([f64; 2], f64)) -> Option<circle::Circle> {
     let c = geometric(pts, lines, guess)?;

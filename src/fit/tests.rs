@@ -83,3 +83,52 @@ fn reversed_course_turns_right() {
         .filter(|s| s.kind == SegmentKind::Arc)
         .all(|s| s.direction == Direction::Right && s.turn_rad < 0.0));
 }
+
+#[test]
+fn clothoid_transitions_are_found_with_their_length_and_the_arc_radius() {
+    use crate::synthetic::{trace, Piece};
+    // A rounded square: four 90° turns of radius 50 m, each entered and left through a
+    // 30 m clothoid (which turns 0.3 rad), traced as a person would (a vertex every
+    // 6–18° in curves) without noise.
+    let k = 1.0 / 50.0;
+    let side = [
+        Piece::Straight(200.0),
+        Piece::Transition(30.0, 0.0, k),
+        Piece::Arc(50.0, PI / 2.0 - 30.0 / 50.0),
+        Piece::Transition(30.0, k, 0.0),
+    ];
+    let pieces: Vec<Piece> = side.iter().cycle().take(16).copied().collect();
+    let syn = trace(pieces, 0.0, &mut crate::rng::Rng::new(5));
+    let f = fit(
+        &course(syn.trace_xy.clone(), true),
+        &FitOptions {
+            noise_m: 0.05,
+            ..FitOptions::default()
+        },
+    );
+    let kinds: Vec<SegmentKind> = f.segments.iter().map(|s| s.kind).collect();
+    let transitions: Vec<&Segment> = f
+        .segments
+        .iter()
+        .filter(|s| s.kind == SegmentKind::Transition)
+        .collect();
+    assert_eq!(transitions.len(), 8, "{kinds:?}");
+    for t in &transitions {
+        assert!((t.length_m - 30.0).abs() < 3.0, "{t:?}");
+        assert!((t.turn_rad - 0.3).abs() < 0.03, "{t:?}");
+        assert_eq!(
+            t.radius_m.map(|r| (r - 50.0).abs() < 1.0),
+            Some(true),
+            "{t:?}"
+        );
+    }
+    for a in f.segments.iter().filter(|s| s.kind == SegmentKind::Arc) {
+        assert!((a.radius_m.unwrap() - 50.0).abs() < 1.0, "{a:?}");
+    }
+    let total: f64 = f.segments.iter().map(|s| s.length_m).sum();
+    assert!((total - f.length_m).abs() < 1e-6);
+    // The weights see the transitions as curvature rising from 0 to 1/R.
+    let w = crate::weights::Weights::from_fit(&f).unwrap();
+    let widest = w.turns().iter().map(|t| t.radius_m).fold(0.0, f64::max);
+    assert!(widest > 300.0, "the clothoids' gentle ends: {widest}");
+}

@@ -26,6 +26,9 @@ pub struct Weights {
     total_length_m: f64,
 }
 
+/// Pieces a clothoid transition is weighted as (see [`Weights::from_fit`]).
+pub const TRANSITION_PIECES: usize = 4;
+
 /// Default histogram edges for Eco-marathon courses, metres: tight street corners to
 /// sweeping bends, the rest open-ended.
 pub const DEFAULT_BIN_EDGES_M: [f64; 10] = [
@@ -165,17 +168,28 @@ impl Weights {
     }
 
     /// Weights of a fitted course: one turn per arc, with its radius's standard error;
-    /// straights (and transitions, were there any) as straight distance.
+    /// a clothoid transition (curvature going linearly from 0 to 1/R) as
+    /// [`TRANSITION_PIECES`] equal pieces at the curvature of their middles; straights as
+    /// straight distance.
     pub fn from_fit(course: &FittedCourse) -> Result<Self, WeightsError> {
-        let rows = course.segments.iter().map(|s| match (s.kind, s.radius_m) {
-            (SegmentKind::Arc, Some(r)) => (Some(r), s.length_m),
-            _ => (None, s.length_m),
-        });
-        let ses = course
-            .segments
-            .iter()
-            .filter(|s| s.kind == SegmentKind::Arc && s.radius_m.is_some())
-            .map(|s| s.radius_se_m);
+        let mut rows = Vec::new();
+        let mut ses = Vec::new();
+        for s in &course.segments {
+            match (s.kind, s.radius_m) {
+                (SegmentKind::Arc, Some(r)) => {
+                    rows.push((Some(r), s.length_m));
+                    ses.push(s.radius_se_m);
+                }
+                (SegmentKind::Transition, Some(r)) => {
+                    let n = TRANSITION_PIECES as f64;
+                    for i in 0..TRANSITION_PIECES {
+                        rows.push((Some(r * n / (i as f64 + 0.5)), s.length_m / n));
+                        ses.push(None);
+                    }
+                }
+                _ => rows.push((None, s.length_m)),
+            }
+        }
         Ok(Self::from_rows(rows)?.with_radius_se(ses))
     }
 

@@ -1,0 +1,337 @@
+//! A turn with clothoid transitions: straight → clothoid (curvature 0 → 1/R over a length
+//! L) → circular arc of radius R → clothoid back to 0 → straight, the two straights being
+//! the fitted lines on either side. Given the lines, the curve has two parameters (R, L);
+//! L = 0 is the plain arc tangent to both lines.
+//!
+//! The curve is built by integrating its curvature from a point on the entry line and
+//! sliding it along that line until it ends on the exit line. Points are scored by their
+//! distance to the curve (sampled finely, straights extended), and (R, L) found by a
+//! golden-section search on R for each L of a grid, refined around the best.
+
+use super::circle::Line;
+use crate::course::dist;
+
+/// A fitted transition curve.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TransitionCurve {
+    /// Arc radius, metres.
+    pub radius_m: f64,
+    /// Length of each clothoid, metres.
+    pub transition_m: f64,
+    /// Where the entry clothoid starts (on the entry line), the arc starts, the arc ends,
+    /// and the exit clothoid ends (on the exit line).
+    pub points: [[f64; 2]; 4],
+    /// Centre of the arc.
+    pub centre: [f64; 2],
+    /// Residual sum of squares of the points, m².
+    pub rss: f64,
+}
+
+/// Direction of travel along a line whose normal points to the turn's centre.
+fn along(l: &Line, sign: f64) -> [f64; 2] {
+    // For a left turn (sign > 0) the centre is on the left: travel is the normal turned
+    // clockwise.
+    if sign > 0.0 {
+        [l.n[1], -l.n[0]]
+    } else {
+        [-l.n[1], l.n[0]]
+    }
+}
+
+/// A sampled curve (straights extended), its four key points and its arc's centre.
+type Built = (Vec<[f64; 2]>, [[f64; 2]; 4], [f64; 2]);
+
+/// The curve for (R, L), sampled, with its four key points and centre; `None` when the
+/// turn cannot hold the transitions (arc turn ≤ 0) or the lines are parallel.
+fn build(
+    entry: &Line,
+    exit: &Line,
+    sign: f64,
+    turn: f64,
+    radius_m: f64,
+    transition_m: f64,
+) -> Option<Built> {
+    let arc_turn = turn - transition_m / radius_m;
+    if !(arc_turn > 0.0 && radius_m > 0.0) {
+        return None;
+    }
+    let u_in = along(entry, sign);
+    let h0 = u_in[1].atan2(u_in[0]);
+    // Start on the entry line: the foot of the origin's projection.
+    let start = [entry.d * entry.n[0], entry.d * entry.n[1]];
+    let mut pts = Vec::with_capacity(160);
+    let (mut p, mut h) = (start, h0);
+    let mut keys = [[0.0; 2]; 4];
+    keys[0] = p;
+    pts.push(p);
+    let k = sign / radius_m;
+    // Entry clothoid: curvature k·u/L.
+    let steps = 10;
+    // One step of length ds with the curvature going linearly from k0 to k1: along the
+    // heading at the step's middle (h + ds/2 · (3k0 + k1)/4).
+    let step = |p: &mut [f64; 2], h: &mut f64, ds: f64, k0: f64, k1: f64| {
+        let hm = *h + 0.5 * ds * 0.25 * (3.0 * k0 + k1);
+        *p = [p[0] + ds * hm.cos(), p[1] + ds * hm.sin()];
+        *h += 0.5 * (k0 + k1) * ds;
+    };
+    if transition_m > 0.0 {
+        let ds = transition_m / steps as f64;
+        for i in 0..steps {
+            let (k0, k1) = (
+                k * i as f64 / steps as f64,
+                k * (i + 1) as f64 / steps as f64,
+            );
+            step(&mut p, &mut h, ds, k0, k1);
+            pts.push(p);
+        }
+    }
+    keys[1] = p;
+    let centre = [
+        p[0] - sign * radius_m * h.sin(),
+        p[1] + sign * radius_m * h.cos(),
+    ];
+    let arc_steps = ((arc_turn.to_degrees() / 4.0).ceil() as usize).max(4);
+    let ds = radius_m * arc_turn / arc_steps as f64;
+    for _ in 0..arc_steps {
+        step(&mut p, &mut h, ds, k, k);
+        pts.push(p);
+    }
+    keys[2] = p;
+    if transition_m > 0.0 {
+        let ds = transition_m / steps as f64;
+        for i in 0..steps {
+            let (k0, k1) = (
+                k * (steps - i) as f64 / steps as f64,
+                k * (steps - i - 1) as f64 / steps as f64,
+            );
+            step(&mut p, &mut h, ds, k0, k1);
+            pts.push(p);
+        }
+    }
+    keys[3] = p;
+    // Slide along the entry line so that the end lies on the exit line.
+    let denom = exit.n[0] * u_in[0] + exit.n[1] * u_in[1];
+    if denom.abs() < 1e-6 {
+        return None;
+    }
+    let s = (exit.d - (exit.n[0] * p[0] + exit.n[1] * p[1])) / denom;
+    let shift = |q: [f64; 2]| [q[0] + s * u_in[0], q[1] + s * u_in[1]];
+    let mut pts: Vec<[f64; 2]> = pts.into_iter().map(shift).collect();
+    let keys = keys.map(shift);
+    let centre = shift(centre);
+    // The straights on either side.
+    let u_out = along(exit, sign);
+    let first = pts[0];
+    let last = *pts.last().expect("non-empty");
+    pts.insert(
+        0,
+        [first[0] - 2000.0 * u_in[0], first[1] - 2000.0 * u_in[1]],
+    );
+    pts.push([last[0] + 2000.0 * u_out[0], last[1] + 2000.0 * u_out[1]]);
+    Some((pts, keys, centre))
+}
+
+fn seg_dist(q: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let l2 = dx * dx + dy * dy;
+    let t = if l2 > 0.0 {
+        (((q[0] - a[0]) * dx + (q[1] - a[1]) * dy) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    dist(q, [a[0] + t * dx, a[1] + t * dy])
+}
+
+/// Σ squared distances from `points` to the polyline `curve`, both in driving order: each
+/// point's nearest segment is found by walking on from the previous point's, so the cost
+/// is linear in the two lengths (a point never lies before its predecessor's segment by
+/// more than the noise, which the walk's tie-breaking absorbs).
+fn rss(points: &[[f64; 2]], curve: &[[f64; 2]]) -> f64 {
+    let mut j = 0;
+    let mut total = 0.0;
+    for &q in points {
+        let mut best = seg_dist(q, curve[j], curve[j + 1]);
+        while j + 2 < curve.len() {
+            let d = seg_dist(q, curve[j + 1], curve[j + 2]);
+            if d <= best {
+                best = d;
+                j += 1;
+            } else {
+                break;
+            }
+        }
+        total += best * best;
+    }
+    total
+}
+
+/// The curve of transition length `l` fitted best over R near `r0`.
+fn best_radius(
+    points: &[[f64; 2]],
+    entry: &Line,
+    exit: &Line,
+    sign: f64,
+    turn: f64,
+    r0: f64,
+    l: f64,
+) -> Option<TransitionCurve> {
+    let score = |r: f64| {
+        build(entry, exit, sign, turn, r, l).map_or(f64::INFINITY, |(c, _, _)| rss(points, &c))
+    };
+    let (mut a, mut b) = (0.5 * r0, 2.0 * r0);
+    let g = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut x1, mut x2) = (b - g * (b - a), a + g * (b - a));
+    let (mut f1, mut f2) = (score(x1), score(x2));
+    for _ in 0..40 {
+        if f1 <= f2 {
+            b = x2;
+            (x2, f2) = (x1, f1);
+            x1 = b - g * (b - a);
+            f1 = score(x1);
+        } else {
+            a = x1;
+            (x1, f1) = (x2, f2);
+            x2 = a + g * (b - a);
+            f2 = score(x2);
+        }
+        if b - a < 1e-3 * r0 {
+            break;
+        }
+    }
+    let r = 0.5 * (a + b);
+    let (_, points4, centre) = build(entry, exit, sign, turn, r, l)?;
+    let f = score(r);
+    f.is_finite().then_some(TransitionCurve {
+        radius_m: r,
+        transition_m: l,
+        points: points4,
+        centre,
+        rss: f,
+    })
+}
+
+/// d²RSS/dR² at (R, L), by central differences: the radius's precision.
+pub fn radius_curvature(
+    points: &[[f64; 2]],
+    entry: &Line,
+    exit: &Line,
+    sign: f64,
+    turn: f64,
+    radius_m: f64,
+    transition_m: f64,
+) -> f64 {
+    let h = 0.005 * radius_m;
+    let f = |r: f64| {
+        build(entry, exit, sign, turn, r, transition_m)
+            .map_or(f64::NAN, |(c, _, _)| rss(points, &c))
+    };
+    (f(radius_m + h) - 2.0 * f(radius_m) + f(radius_m - h)) / (h * h)
+}
+
+/// The turn from `entry` to `exit` (normals towards the centre) for a turn to the side
+/// `sign`, radians in (−π, π]: positive when the lines turn the expected way.
+pub fn deflection(entry: &Line, exit: &Line, sign: f64) -> f64 {
+    let (a, b) = (along(entry, sign), along(exit, sign));
+    sign * (a[0] * b[1] - a[1] * b[0]).atan2(a[0] * b[0] + a[1] * b[1])
+}
+
+/// Fits the plain tangent arc (L = 0) and the best curve with transitions to `points`,
+/// between `entry` and `exit` (normals towards the centre), for a turn of `turn` radians
+/// (> 0) to the side `sign`. Returns both.
+pub fn fit_transition(
+    points: &[[f64; 2]],
+    entry: &Line,
+    exit: &Line,
+    sign: f64,
+    turn: f64,
+    r0: f64,
+) -> Option<(TransitionCurve, TransitionCurve)> {
+    let plain = best_radius(points, entry, exit, sign, turn, r0, 0.0)?;
+    // L up to what leaves the arc a third of the turn: a turn that is all transition
+    // (clothoid to clothoid) is beyond what a few traced vertices can tell apart.
+    let l_max = turn * plain.radius_m / 3.0;
+    let mut best = plain;
+    for i in 1..=8 {
+        let l = l_max * i as f64 / 8.0;
+        if let Some(c) = best_radius(points, entry, exit, sign, turn, plain.radius_m, l) {
+            if c.rss < best.rss {
+                best = c;
+            }
+        }
+    }
+    // Refine L around the best grid value.
+    if best.transition_m > 0.0 {
+        let (mut a, mut b) = (
+            (best.transition_m - l_max / 8.0).max(0.0),
+            (best.transition_m + l_max / 8.0).min(l_max),
+        );
+        for _ in 0..6 {
+            let (m1, m2) = (a + (b - a) / 3.0, b - (b - a) / 3.0);
+            let f = |l| {
+                best_radius(points, entry, exit, sign, turn, best.radius_m, l)
+                    .map_or(f64::INFINITY, |c| c.rss)
+            };
+            if f(m1) <= f(m2) {
+                b = m2;
+            } else {
+                a = m1;
+            }
+        }
+        if let Some(c) = best_radius(
+            points,
+            entry,
+            exit,
+            sign,
+            turn,
+            best.radius_m,
+            0.5 * (a + b),
+        ) {
+            if c.rss < best.rss {
+                best = c;
+            }
+        }
+    }
+    Some((plain, best))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn recovers_a_known_clothoid_curve() {
+        // Entry along y = 0 heading east, exit after a 90° left turn: lines y = 0 (centre
+        // above: normal +y, d = 0) and x = 100 (centre to the west: normal −x, d = −100).
+        let entry = Line {
+            n: [0.0, 1.0],
+            d: 0.0,
+            weight: 1.0,
+        };
+        let exit = Line {
+            n: [-1.0, 0.0],
+            d: -100.0,
+            weight: 1.0,
+        };
+        let turn = std::f64::consts::FRAC_PI_2;
+        let (curve, _, _) = build(&entry, &exit, 1.0, turn, 40.0, 20.0).unwrap();
+        // Sample the true curve as vertices (its own interior).
+        let pts: Vec<[f64; 2]> = curve[1..curve.len() - 1]
+            .iter()
+            .step_by(6)
+            .copied()
+            .collect();
+        let (plain, best) = fit_transition(&pts, &entry, &exit, 1.0, turn, 45.0).unwrap();
+        assert!((best.radius_m - 40.0).abs() < 0.2, "{best:?}");
+        assert!((best.transition_m - 20.0).abs() < 1.0, "{best:?}");
+        assert!(
+            best.rss < 1e-3 && plain.rss > 10.0 * best.rss.max(1e-6),
+            "{plain:?} {best:?}"
+        );
+        // The curve ends on both lines.
+        let [s, _, _, e] = best.points;
+        assert!(
+            s[1].abs() < 1e-6 && (e[0] - 100.0).abs() < 1e-6,
+            "{s:?} {e:?}"
+        );
+    }
+}
