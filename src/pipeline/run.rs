@@ -67,8 +67,8 @@ fn par_map<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> 
 /// Stage versions: bump one when its code changes what it computes.
 pub const STAGE_VERSIONS: [(&str, u32); 8] = [
     ("ingest", 1),
-    ("fit", 1),
-    ("weights", 1),
+    ("fit", 2),
+    ("weights", 2),
     ("optimize", 1),
     ("mileage", 1),
     ("season", 1),
