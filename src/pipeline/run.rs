@@ -667,6 +667,9 @@ pub fn execute(ctx: &Context, plan: &Plan) -> Result<RunReport, RunError> {
             .cmp(&order(&b.stage))
             .then(a.label.cmp(&b.label))
     });
+    // An entry read twice (for the weights, then for the report) is reported once, by
+    // what happened to it first.
+    stages.dedup_by(|b, a| a.stage == b.stage && a.label == b.label);
     Ok(RunReport {
         pipeline: p.name.clone(),
         rows,
