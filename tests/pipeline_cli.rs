@@ -417,6 +417,15 @@ fn every_figure_renders_for_every_bundled_venue_and_the_page_links_only_real_fil
             ],
         ),
         (
+            "valley",
+            vec![
+                "tie-rod length R3 (m)",
+                "best Ackermann angle AA (deg)",
+                "best AA for each R3 (grid)",
+                "AA = ",
+            ],
+        ),
+        (
             "track",
             vec![
                 "tie-rod length R3 (m)",

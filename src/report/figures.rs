@@ -506,6 +506,64 @@ where
     Ok(())
 }
 
+/// Fig. 7: the valley of A_total (best AA per R3) and its linear fit.
+pub fn valley<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, g: &Grid) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    if g.valley.is_empty() {
+        return Ok(());
+    }
+    let xs = g.valley.iter().map(|p| p.0);
+    let ys = g.valley.iter().map(|p| p.1);
+    let (x0, x1) = (
+        xs.clone().fold(f64::INFINITY, f64::min),
+        xs.fold(f64::NEG_INFINITY, f64::max),
+    );
+    let (y0, y1) = (
+        ys.clone().fold(f64::INFINITY, f64::min),
+        ys.fold(f64::NEG_INFINITY, f64::max),
+    );
+    let pad = |a: f64, b: f64| 0.05 * (b - a).max(1e-3);
+    let mut c = ChartBuilder::on(root)
+        .caption(
+            "The valley of A_total and its linear fit (Fig. 7)",
+            (FONT, TITLE),
+        )
+        .margin(15)
+        .x_label_area_size(50)
+        .y_label_area_size(70)
+        .build_cartesian_2d(
+            (x0 - pad(x0, x1))..(x1 + pad(x0, x1)),
+            (y0 - pad(y0, y1))..(y1 + pad(y0, y1)),
+        )?;
+    c.configure_mesh()
+        .x_desc("tie-rod length R3 (m)")
+        .y_desc("best Ackermann angle AA (deg)")
+        .label_style((FONT, TICK))
+        .axis_desc_style((FONT, LABEL))
+        .draw()?;
+    c.draw_series(g.valley.iter().map(|&p| Circle::new(p, 4, BLUE.filled())))?
+        .label("best AA for each R3 (grid)")
+        .legend(|(x, y)| Circle::new((x + 8, y), 4, BLUE.filled()));
+    if let Some((slope, icpt)) = g.valley_fit {
+        c.draw_series(LineSeries::new(
+            [x0, x1].map(|x| (x, icpt + slope * x)),
+            BLACK.stroke_width(2),
+        ))?
+        .label(format!("AA = {icpt:.2}° + {slope:.2}°/m · R3"))
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+    }
+    c.configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .label_font((FONT, TICK))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()?;
+    Ok(())
+}
+
 /// Mileage lost against tie-rod length error and Ackermann-angle error around the optimum.
 pub fn sensitivity<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &PairData) -> DrawResult
 where

@@ -176,6 +176,13 @@ pub fn write_report(
             figure!(dir, &s, &mut out, |root| figures::surface(
                 root, &d, g, valley
             ))?;
+            if valley {
+                let s = add(
+                    "valley",
+                    "Fig. 7: the valley of A_total (the best Ackermann angle for each tie-rod length) and its linear fit.",
+                );
+                figure!(dir, &s, &mut out, |root| figures::valley(root, g))?;
+            }
         }
         let s = add(
             "sensitivity",
