@@ -73,7 +73,7 @@ pub const STAGE_VERSIONS: [(&str, u32); 8] = [
     ("mileage", 1),
     ("season", 1),
     ("summary", 1),
-    ("report", 3),
+    ("report", 4),
 ];
 
 fn version(stage: &str) -> u32 {

@@ -191,6 +191,7 @@ pub fn write_report(
         figure!(dir, &s, &mut out, |root| figures::sensitivity(root, &d))?;
         sections.push_str(&section(p, &figs));
     }
+    write_file(dir, "summary.csv", summary_csv(rows)?.as_bytes(), &mut out)?;
     let html = index_html(pipeline, rows, &sections);
     write_file(dir, "index.html", html.as_bytes(), &mut out)?;
     Ok(out)
@@ -234,6 +235,57 @@ fn section(p: &ReportPair, figs: &[(String, String)]) -> String {
     s
 }
 
+/// The summary as CSV, for a spreadsheet (units in the column names).
+fn summary_csv(rows: &[SummaryRow]) -> Result<String, String> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let opt = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
+    w.write_record([
+        "pipeline",
+        "venue",
+        "vehicle",
+        "objective",
+        "objective_value",
+        "r3_m",
+        "aa_deg",
+        "r2_m",
+        "mpg_lost",
+        "mpg_lost_lo",
+        "mpg_lost_hi",
+        "current_mpg_lost",
+        "near_r3_lo_m",
+        "near_r3_hi_m",
+        "near_aa_lo_deg",
+        "near_aa_hi_deg",
+        "mpg_per_mm_r3",
+        "mpg_per_deg_aa",
+    ])
+    .map_err(|e| e.to_string())?;
+    for r in rows {
+        w.write_record([
+            r.pipeline.clone(),
+            r.venue.clone(),
+            r.vehicle.clone(),
+            r.objective.clone(),
+            r.objective_value.to_string(),
+            r.r3_m.to_string(),
+            r.aa_deg.to_string(),
+            r.r2_m.to_string(),
+            r.mpg_lost.to_string(),
+            opt(r.mpg_lost_interval.map(|i| i.0)),
+            opt(r.mpg_lost_interval.map(|i| i.1)),
+            opt(r.current_mpg_lost),
+            r.near_r3_m.0.to_string(),
+            r.near_r3_m.1.to_string(),
+            r.near_aa_deg.0.to_string(),
+            r.near_aa_deg.1.to_string(),
+            opt(r.mpg_per_mm_r3),
+            opt(r.mpg_per_deg_aa),
+        ])
+        .map_err(|e| e.to_string())?;
+    }
+    String::from_utf8(w.into_inner().map_err(|e| e.to_string())?).map_err(|e| e.to_string())
+}
+
 fn index_html(pipeline: &str, rows: &[SummaryRow], sections: &str) -> String {
     let mut t = String::from(
         "<table>\n<tr><th>venue</th><th>vehicle</th><th>R3 (m)</th><th>AA (°)</th><th>R2 (m)</th>\
@@ -271,7 +323,8 @@ fn index_html(pipeline: &str, rows: &[SummaryRow], sections: &str) -> String {
          <h1>Steering linkage report: {p}</h1>\n\
          <p>The linkage that loses the least mileage on each course, after <em>Optimization of \
          Steering Geometry for Ultra-High-Mileage Vehicles</em>. A row <code>season</code> is the \
-         one design for all the pipeline's venues.</p>\n<h2>Summary</h2>\n{t}{sections}</body>\n</html>\n",
+         one design for all the pipeline's venues.</p>\n<h2>Summary</h2>\n\
+         <p>Also as <a href=\"summary.csv\">summary.csv</a>.</p>\n{t}{sections}</body>\n</html>\n",
         p = esc(pipeline)
     )
 }
