@@ -384,6 +384,18 @@ pub fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
     (a[0] - b[0]).hypot(a[1] - b[1])
 }
 
+/// The point of the segment `a`–`b` nearest to `q`, and how far along it lies (0 to 1).
+pub fn nearest_on_segment(q: [f64; 2], a: [f64; 2], b: [f64; 2]) -> ([f64; 2], f64) {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let l2 = dx * dx + dy * dy;
+    let t = if l2 > 0.0 {
+        (((q[0] - a[0]) * dx + (q[1] - a[1]) * dy) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    ([a[0] + t * dx, a[1] + t * dy], t)
+}
+
 /// Length of a polyline, with its closing edge when `closed`.
 pub fn polyline_length(points: &[[f64; 2]], closed: bool) -> f64 {
     let open: f64 = points.windows(2).map(|w| dist(w[0], w[1])).sum();

@@ -183,17 +183,10 @@ impl Work {
         let mut best = (f64::INFINITY, self.s[lo]);
         for k in lo..hi.min(self.pts.len() - 1) {
             let (a, b) = (self.pts[k], self.pts[k + 1]);
-            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-            let l2 = dx * dx + dy * dy;
-            let t = if l2 > 0.0 {
-                (((q[0] - a[0]) * dx + (q[1] - a[1]) * dy) / l2).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            let p = [a[0] + t * dx, a[1] + t * dy];
+            let (p, t) = crate::course::nearest_on_segment(q, a, b);
             let d = dist(p, q);
             if d < best.0 {
-                best = (d, self.s[k] + t * l2.sqrt());
+                best = (d, self.s[k] + t * dist(a, b));
             }
         }
         best.1

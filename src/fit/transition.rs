@@ -132,14 +132,7 @@ fn build(
 }
 
 fn seg_dist(q: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
-    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-    let l2 = dx * dx + dy * dy;
-    let t = if l2 > 0.0 {
-        (((q[0] - a[0]) * dx + (q[1] - a[1]) * dy) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    dist(q, [a[0] + t * dx, a[1] + t * dy])
+    dist(q, crate::course::nearest_on_segment(q, a, b).0)
 }
 
 /// Σ squared distances from `points` to the polyline `curve`, both in driving order: each
@@ -178,27 +171,7 @@ fn best_radius(
     let score = |r: f64| {
         build(entry, exit, sign, turn, r, l).map_or(f64::INFINITY, |(c, _, _)| rss(points, &c))
     };
-    let (mut a, mut b) = (0.5 * r0, 2.0 * r0);
-    let g = 0.5 * (5f64.sqrt() - 1.0);
-    let (mut x1, mut x2) = (b - g * (b - a), a + g * (b - a));
-    let (mut f1, mut f2) = (score(x1), score(x2));
-    for _ in 0..40 {
-        if f1 <= f2 {
-            b = x2;
-            (x2, f2) = (x1, f1);
-            x1 = b - g * (b - a);
-            f1 = score(x1);
-        } else {
-            a = x1;
-            (x1, f1) = (x2, f2);
-            x2 = a + g * (b - a);
-            f2 = score(x2);
-        }
-        if b - a < 1e-3 * r0 {
-            break;
-        }
-    }
-    let r = 0.5 * (a + b);
+    let (r, _) = crate::linkage::golden(score, 0.5 * r0, 2.0 * r0, 1e-3 * r0);
     let (_, points4, centre) = build(entry, exit, sign, turn, r, l)?;
     let f = score(r);
     f.is_finite().then_some(TransitionCurve {

@@ -270,7 +270,7 @@ fn edge(pred: impl Fn(f64) -> bool, inside: f64, bound: f64) -> f64 {
 
 /// Golden-section minimisation of `f` on `[a, b]` to a bracket narrower than `tol`;
 /// the ends are candidates too, so a minimum on the boundary is found.
-fn golden(f: impl Fn(f64) -> f64, mut a: f64, mut b: f64, tol: f64) -> (f64, f64) {
+pub(crate) fn golden(f: impl Fn(f64) -> f64, mut a: f64, mut b: f64, tol: f64) -> (f64, f64) {
     const INV_PHI: f64 = 0.618_033_988_749_894_8;
     let ends = [(a, f(a)), (b, f(b))];
     let mut c = b - INV_PHI * (b - a);
