@@ -1106,9 +1106,23 @@ fn diff(old: &KeyParts, new: &KeyParts) -> Vec<String> {
 }
 
 /// For every entry of `plan`: would the next run compute it, and why.
-pub fn explain(cache: &Cache, plan: &Plan) -> Vec<Explanation> {
+/// `report_dir` is where the pipeline's report is (`None`: no report stage).
+pub fn explain(
+    cache: &Cache,
+    plan: &Plan,
+    report_dir: Option<&std::path::Path>,
+) -> Vec<Explanation> {
     let entries = plan.entries();
     let summary_cached = cache.read(&plan.summary).ok().flatten().is_some();
+    let report_state = |parts: &KeyParts| match (report_dir, cache.read(parts)) {
+        (Some(dir), Ok(Some(t))) if report_on_disk(dir, &t) => (false, "cached".to_string()),
+        (Some(dir), Ok(Some(_))) => (
+            true,
+            format!("its files in {} are missing or changed", dir.display()),
+        ),
+        (None, _) => (false, "not written by this command".to_string()),
+        _ => (true, "not in the cache".to_string()),
+    };
     // The newest earlier manifest per (stage, label).
     let mut earlier: BTreeMap<(String, String), (std::time::SystemTime, KeyParts)> =
         BTreeMap::new();
@@ -1127,7 +1141,11 @@ pub fn explain(cache: &Cache, plan: &Plan) -> Vec<Explanation> {
     entries
         .into_iter()
         .map(|(parts, label)| {
-            let (reruns, why) = if summary_cached {
+            let (reruns, why) = if parts.stage == "report"
+                && (summary_cached || cache.read(parts).ok().flatten().is_some())
+            {
+                report_state(parts)
+            } else if summary_cached {
                 let own = parts.stage == "summary";
                 (
                     false,
