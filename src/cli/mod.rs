@@ -860,7 +860,7 @@ fn fit_cmd(cli: &Cli, a: &FitArgs) -> Result<FitOut> {
     let (loaded, f) = fitted(cli, &a.course, &a.trace, &a.fit)?;
     if let Some(out) = &a.out {
         match lower_extension(out).as_str() {
-            "parquet" => write_segments_parquet(out, &f.segments)?,
+            "parquet" => write_segments_parquet(out, &f)?,
             "geojson" | "json" => write_fit_geojson(out, &loaded.course, &f)?,
             "csv" => {
                 write_text(out, &format::render(&fit_out(&loaded, &f), Format::Csv)?)?;
@@ -887,7 +887,7 @@ fn weights_cmd(cli: &Cli, a: &WeightsArgs) -> Result<WeightsOut> {
     let (loaded, w, _) = course_weights(cli, &a.course, &a.trace, &a.fit)?;
     if let Some(out) = &a.out {
         match lower_extension(out).as_str() {
-            "parquet" => write_weights_parquet(out, &w)?,
+            "parquet" => write_weights_parquet(out, &w, &edges)?,
             "csv" => {
                 let mut text = String::from("radius_m,length_m,weight,radius_se_m\n");
                 for t in w.turns() {

@@ -3,7 +3,8 @@
 //! Schemas (units in the column names):
 //! * design surface: `r3_m`, `aa_deg`, `r2_m`, `value`, `lock_radius_m` (Float64; null
 //!   where the cell is not a buildable or admissible linkage);
-//! * turn weights: `radius_m` (Float64, null for a straight), `length_m` (Float64).
+//! * turn weights (read): `radius_m` (Float64, null for a straight), `length_m` (Float64);
+//! * fitted segments and turn weights (written): the stage tables of `docs/cache.md`.
 
 use super::inputs::InputError;
 use crate::linkage::Surface;
@@ -254,69 +255,35 @@ fn write_frame(path: &Path, mut df: DataFrame) -> Result<(), InputError> {
     })
 }
 
-/// Writes fitted segments: `index` (UInt32), `kind`, `direction` (String), `radius_m`,
-/// `radius_se_m` (Float64, null for straights), `length_m`, `turn_deg`, `start_m`,
-/// `end_m`, `rms_m` (Float64).
+/// Writes fitted segments: the fit stage's table (schema in `docs/cache.md`).
 pub fn write_segments_parquet(
     path: &Path,
-    segments: &[crate::fit::Segment],
+    fitted: &crate::fit::FittedCourse,
 ) -> Result<(), InputError> {
-    let f = |name: &str, v: Vec<f64>| Column::new(name.into(), v);
-    let o = |name: &str, v: Vec<Option<f64>>| Column::new(name.into(), v);
-    let kind = |s: &crate::fit::Segment| format!("{:?}", s.kind).to_lowercase();
-    let dir = |s: &crate::fit::Segment| format!("{:?}", s.direction).to_lowercase();
-    let df = DataFrame::new_infer_height(vec![
-        Column::new(
-            "index".into(),
-            segments.iter().map(|s| s.index as u32).collect::<Vec<_>>(),
-        ),
-        Column::new("kind".into(), segments.iter().map(kind).collect::<Vec<_>>()),
-        Column::new(
-            "direction".into(),
-            segments.iter().map(dir).collect::<Vec<_>>(),
-        ),
-        o("radius_m", segments.iter().map(|s| s.radius_m).collect()),
-        o(
-            "radius_se_m",
-            segments.iter().map(|s| s.radius_se_m).collect(),
-        ),
-        f("length_m", segments.iter().map(|s| s.length_m).collect()),
-        f(
-            "turn_deg",
-            segments.iter().map(|s| s.turn_rad.to_degrees()).collect(),
-        ),
-        f("start_m", segments.iter().map(|s| s.start_m).collect()),
-        f("end_m", segments.iter().map(|s| s.end_m).collect()),
-        f("rms_m", segments.iter().map(|s| s.rms_m).collect()),
-    ])
-    .map_err(|e| polars_error(path, e))?;
-    write_frame(path, df)
+    write_table(path, &super::stages::fitted_table(fitted))
 }
 
-/// Writes turn weights: `radius_m` (null for the straight row), `radius_se_m`,
-/// `length_m`, `weight` (all Float64), one row per turn and one for the straights.
+/// Writes turn weights: the weights stage's table, binned by `bin_edges_m` (schema in
+/// `docs/cache.md`).
 pub fn write_weights_parquet(
     path: &Path,
     weights: &crate::weights::Weights,
+    bin_edges_m: &[f64],
 ) -> Result<(), InputError> {
-    let t = weights.turns();
-    let straight_m = weights.straight_weight() * weights.total_length_m();
-    let mut radius: Vec<Option<f64>> = t.iter().map(|t| Some(t.radius_m)).collect();
-    let mut se: Vec<Option<f64>> = t.iter().map(|t| t.radius_se_m).collect();
-    let mut length: Vec<f64> = t.iter().map(|t| t.length_m).collect();
-    let mut weight: Vec<f64> = t.iter().map(|t| t.weight).collect();
-    radius.push(None);
-    se.push(None);
-    length.push(straight_m);
-    weight.push(weights.straight_weight());
-    let df = DataFrame::new_infer_height(vec![
-        Column::new("radius_m".into(), radius),
-        Column::new("radius_se_m".into(), se),
-        Column::new("length_m".into(), length),
-        Column::new("weight".into(), weight),
-    ])
-    .map_err(|e| polars_error(path, e))?;
-    write_frame(path, df)
+    write_table(path, &super::stages::weights_table(weights, bin_edges_m))
+}
+
+fn write_table(path: &Path, table: &Table) -> Result<(), InputError> {
+    let bytes = table_to_parquet(table).map_err(|message| InputError::Invalid {
+        path: path.to_path_buf(),
+        message,
+    })?;
+    super::write_atomic(path, |w| std::io::Write::write_all(w, &bytes)).map_err(|source| {
+        InputError::Read {
+            path: path.to_path_buf(),
+            source,
+        }
+    })
 }
 
 /// Reads `(radius_m, length_m)` rows from a Parquet weights file.
