@@ -220,39 +220,24 @@ pub fn write_surface_parquet(
     surface: &Surface,
     value_to_edge: impl Fn(f64) -> f64,
 ) -> Result<(), InputError> {
-    let col = |name: &str, v: Vec<Option<f64>>| Column::new(name.into(), v);
     let cells = &surface.cells;
-    let df = DataFrame::new_infer_height(vec![
-        col("r3_m", cells.iter().map(|c| Some(c.r3_m)).collect()),
-        col(
+    let col = |v: Vec<Option<f64>>| ColumnData::OptF64(v);
+    let table = Table::default()
+        .with("r3_m", col(cells.iter().map(|c| Some(c.r3_m)).collect()))
+        .with(
             "aa_deg",
-            cells.iter().map(|c| Some(c.aa_rad.to_degrees())).collect(),
-        ),
-        col("r2_m", cells.iter().map(|c| c.r2_m).collect()),
-        col(
+            col(cells.iter().map(|c| Some(c.aa_rad.to_degrees())).collect()),
+        )
+        .with("r2_m", col(cells.iter().map(|c| c.r2_m).collect()))
+        .with(
             "value",
-            cells.iter().map(|c| c.value.map(&value_to_edge)).collect(),
-        ),
-        col(
+            col(cells.iter().map(|c| c.value.map(&value_to_edge)).collect()),
+        )
+        .with(
             "lock_radius_m",
-            cells.iter().map(|c| c.lock_radius_m).collect(),
-        ),
-    ])
-    .map_err(|e| polars_error(path, e))?;
-    write_frame(path, df)
-}
-
-fn write_frame(path: &Path, mut df: DataFrame) -> Result<(), InputError> {
-    super::write_atomic(path, |w| {
-        ParquetWriter::new(w)
-            .finish(&mut df)
-            .map(|_| ())
-            .map_err(std::io::Error::other)
-    })
-    .map_err(|source| InputError::Read {
-        path: path.to_path_buf(),
-        source,
-    })
+            col(cells.iter().map(|c| c.lock_radius_m).collect()),
+        );
+    write_table(path, &table)
 }
 
 /// Writes fitted segments: the fit stage's table (schema in `docs/cache.md`).
