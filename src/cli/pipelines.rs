@@ -329,10 +329,19 @@ impl Render for CacheOut {
 
 /// What the cache holds: per stage, finished entries and their size; and the files that
 /// are not part of a finished entry.
-fn survey(cache: &Cache) -> (Vec<StageCount>, BTreeSet<PathBuf>, Vec<(PathBuf, String)>) {
+/// The finished entries' manifests are returned too, read once.
+type Survey = (
+    Vec<StageCount>,
+    BTreeSet<PathBuf>,
+    Vec<(PathBuf, String)>,
+    Vec<ackertrack::pipeline::cache::Manifest>,
+);
+
+fn survey(cache: &Cache) -> Survey {
     let mut stages: BTreeMap<String, StageCount> = BTreeMap::new();
     let mut finished: BTreeSet<PathBuf> = BTreeSet::new();
     let mut broken = Vec::new();
+    let mut sound = Vec::new();
     for (path, m) in cache.manifests() {
         match m {
             Ok(m) => {
@@ -345,17 +354,18 @@ fn survey(cache: &Cache) -> (Vec<StageCount>, BTreeSet<PathBuf>, Vec<(PathBuf, S
                 s.entries += 1;
                 s.bytes += m.bytes;
                 finished.extend([p.parquet, p.manifest, p.lock]);
+                sound.push(m);
             }
             Err(e) => broken.push((path, e)),
         }
     }
-    (stages.into_values().collect(), finished, broken)
+    (stages.into_values().collect(), finished, broken, sound)
 }
 
 /// `cache status|verify|clean`.
 pub fn cache_cmd(dirs: &Dirs, action: &str, all: bool) -> Result<CacheOut> {
     let cache = Cache::new(&dirs.cache);
-    let (stages, finished, broken) = survey(&cache);
+    let (stages, finished, broken, manifests) = survey(&cache);
     let files = cache.files();
     let unfinished: Vec<&PathBuf> = files
         .iter()
@@ -367,11 +377,9 @@ pub fn cache_cmd(dirs: &Dirs, action: &str, all: bool) -> Result<CacheOut> {
         .collect();
     let mut removed = 0;
     if action == "verify" || action == "clean" {
-        for (_, m) in cache.manifests() {
-            if let Ok(m) = m {
-                if let Err(e) = cache.verify(&m) {
-                    corrupt.push(e.to_string());
-                }
+        for m in &manifests {
+            if let Err(e) = cache.verify(m) {
+                corrupt.push(e.to_string());
             }
         }
     }

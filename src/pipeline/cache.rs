@@ -236,13 +236,20 @@ impl Cache {
         if m.key != key {
             return Err(cache_error(&p.manifest, "manifest of another key"));
         }
+        self.load(&m).map(Some)
+    }
+
+    /// An entry's table, checked against its manifest: size, BLAKE3, the key in the
+    /// file's metadata.
+    fn load(&self, m: &Manifest) -> Result<Table, CacheError> {
+        let p = self.paths(&m.parts.stage, &m.key);
         let bytes = std::fs::read(&p.parquet).map_err(|e| cache_error(&p.parquet, e))?;
-        verify_bytes(&p.parquet, &bytes, &m)?;
+        verify_bytes(&p.parquet, &bytes, m)?;
         let table = table_from_parquet(&bytes).map_err(|e| cache_error(&p.parquet, e))?;
-        if table.meta_value("ackertrack.key") != Some(key.as_str()) {
+        if table.meta_value("ackertrack.key") != Some(m.key.as_str()) {
             return Err(cache_error(&p.parquet, "its metadata holds another key"));
         }
-        Ok(Some(table))
+        Ok(table)
     }
 
     /// The entry for `parts`, read from the cache or computed by `compute` (and then
@@ -353,14 +360,9 @@ impl Cache {
 
     /// Checks one entry's Parquet file against its manifest.
     pub fn verify(&self, m: &Manifest) -> Result<(), CacheError> {
-        let p = self.paths(&m.parts.stage, &m.key);
-        let bytes = std::fs::read(&p.parquet).map_err(|e| cache_error(&p.parquet, e))?;
-        verify_bytes(&p.parquet, &bytes, m)?;
-        let t = table_from_parquet(&bytes).map_err(|e| cache_error(&p.parquet, e))?;
-        if t.meta_value("ackertrack.key") != Some(m.key.as_str()) {
-            return Err(cache_error(&p.parquet, "its metadata holds another key"));
-        }
+        self.load(m)?;
         if m.parts.key() != m.key {
+            let p = self.paths(&m.parts.stage, &m.key);
             return Err(cache_error(&p.manifest, "its parts do not hash to its key"));
         }
         Ok(())
