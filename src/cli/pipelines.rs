@@ -256,30 +256,15 @@ pub fn explain_cmd(dirs: &Dirs, name: &str) -> Result<ExplainOut> {
     let plan = plan(&ctx, &p)?;
     Ok(ExplainOut {
         pipeline: p.name.clone(),
-        entries: explain(
-            &ctx.cache,
-            &plan,
-            dirs.reports
-                .as_ref()
-                .map(
-                    |(d, exact)| {
-                        if *exact {
-                            d.clone()
-                        } else {
-                            d.join(&p.name)
-                        }
-                    },
-                )
-                .as_deref(),
-        )
-        .into_iter()
-        .map(|e| ExplainRow {
-            stage: e.stage,
-            label: e.label,
-            reruns: e.reruns,
-            why: e.why,
-        })
-        .collect(),
+        entries: explain(&ctx.cache, &plan, ctx.report_dir(&p.name).as_deref())
+            .into_iter()
+            .map(|e| ExplainRow {
+                stage: e.stage,
+                label: e.label,
+                reruns: e.reruns,
+                why: e.why,
+            })
+            .collect(),
     })
 }
 

@@ -22,7 +22,8 @@ use super::inputs::{load_vehicle, InputError};
 use super::parquet::{ColumnData, Table};
 use super::spec::Pipeline;
 use super::stages::{
-    course_from, course_table, fitted_from, fitted_table, weights_from, weights_table,
+    course_from, course_table, fitted_from, fitted_table, meta_f64, num, weights_from,
+    weights_table,
 };
 use super::venue::{read_venue, trace_format};
 use crate::course::{ingest, IngestOptions};
@@ -210,10 +211,6 @@ pub struct Plan {
     report: Option<KeyParts>,
 }
 
-fn objective_kind(p: &Pipeline) -> ObjectiveKind {
-    p.objective
-}
-
 /// Computes every key of `pipeline`: reads its venues' traces and its vehicles.
 pub fn plan(ctx: &Context, pipeline: &Pipeline) -> Result<Plan, RunError> {
     let venues = par_map(&pipeline.venues, |name| venue_keys(ctx, pipeline, name))
@@ -232,7 +229,7 @@ pub fn plan(ctx: &Context, pipeline: &Pipeline) -> Result<Plan, RunError> {
             })
         })
         .collect::<Result<Vec<_>, RunError>>()?;
-    let kind = objective_kind(pipeline);
+    let kind = pipeline.objective;
     let model = format!("{:?}", pipeline.model).to_lowercase();
     let mut pairs = Vec::new();
     for (vi, v) in venues.iter().enumerate() {
@@ -376,15 +373,19 @@ impl Recorder<'_> {
             self.ctx
                 .cache
                 .get_or_compute(parts, label, self.ctx.force, self.ctx.warn, compute)?;
+        self.note(&parts.stage, label, status);
+        Ok(t)
+    }
+
+    fn note(&self, stage: &str, label: &str, status: Status) {
         self.records
             .lock()
             .expect("not poisoned")
             .push(StageRecord {
-                stage: parts.stage.clone(),
+                stage: stage.to_string(),
                 label: label.to_string(),
                 status,
             });
-        Ok(t)
     }
 }
 
@@ -400,16 +401,17 @@ pub fn execute(ctx: &Context, plan: &Plan) -> Result<RunReport, RunError> {
         records: Mutex::new(Vec::new()),
     };
     let units = 1 + plan.venues.len() + plan.pairs.len() + plan.seasons.len();
-    let report_fresh = || match (&ctx.reports_dir, &plan.report) {
+    // Whether the report (when there is one) is in the cache and on disk as it listed.
+    let report_fresh = match (ctx.report_dir(&p.name), &plan.report) {
         (Some(dir), Some(parts)) => ctx
             .cache
             .read(parts)
             .ok()
             .flatten()
-            .is_some_and(|t| report_on_disk(&report_dir(ctx, dir, &p.name), &t)),
+            .is_some_and(|t| report_on_disk(&dir, &t)),
         _ => true,
     };
-    if !ctx.force && report_fresh() {
+    if !ctx.force && report_fresh {
         if let Ok(Some(t)) = ctx.cache.read(&plan.summary) {
             let rows = summary_from(&t).map_err(bad_entry("summary", &p.name))?;
             for _ in 0..units {
@@ -503,7 +505,7 @@ pub fn execute(ctx: &Context, plan: &Plan) -> Result<RunReport, RunError> {
     for _ in needed.len()..plan.venues.len() {
         (ctx.tick)(units);
     }
-    let kind = objective_kind(p);
+    let kind = p.objective;
     let precision = Precision {
         grid: p.grid,
         ..Precision::default()
@@ -574,16 +576,10 @@ pub fn execute(ctx: &Context, plan: &Plan) -> Result<RunReport, RunError> {
     })?;
     (ctx.tick)(units);
     let rows = summary_from(&summary).map_err(bad_entry("summary", &p.name))?;
-    if let (Some(dir), Some(parts)) = (&ctx.reports_dir, &plan.report) {
-        let dir = report_dir(ctx, dir, &p.name);
-        let fresh = ctx
-            .cache
-            .read(parts)
-            .ok()
-            .flatten()
-            .filter(|t| report_on_disk(&dir, t));
-        if ctx.force || fresh.is_none() {
-            let (t, status) = ctx
+    if let (Some(dir), Some(parts)) = (ctx.report_dir(&p.name), &plan.report) {
+        if ctx.force || !report_fresh {
+            // Forced: a listed file may be missing even where the entry is cached.
+            let (_, status) = ctx
                 .cache
                 .get_or_compute(parts, &p.name, true, ctx.warn, || {
                     // Every venue's course, fit and weights, read (or computed) in turn.
@@ -643,21 +639,9 @@ pub fn execute(ctx: &Context, plan: &Plan) -> Result<RunReport, RunError> {
                             ),
                     )
                 })?;
-            let status = match status {
-                Status::Cached | Status::Shared if !report_on_disk(&dir, &t) => Status::Computed,
-                s => s,
-            };
-            rec.records.lock().expect("not poisoned").push(StageRecord {
-                stage: "report".into(),
-                label: p.name.clone(),
-                status,
-            });
+            rec.note("report", &p.name, status);
         } else {
-            rec.records.lock().expect("not poisoned").push(StageRecord {
-                stage: "report".into(),
-                label: p.name.clone(),
-                status: Status::Cached,
-            });
+            rec.note("report", &p.name, Status::Cached);
         }
     }
     let mut stages = rec.records.into_inner().expect("not poisoned");
@@ -677,11 +661,16 @@ pub fn execute(ctx: &Context, plan: &Plan) -> Result<RunReport, RunError> {
     })
 }
 
-fn report_dir(ctx: &Context, dir: &std::path::Path, pipeline: &str) -> PathBuf {
-    if ctx.report_exact {
-        dir.to_path_buf()
-    } else {
-        dir.join(pipeline)
+impl Context<'_> {
+    /// The folder of `pipeline`'s report, when this run writes reports.
+    pub fn report_dir(&self, pipeline: &str) -> Option<PathBuf> {
+        self.reports_dir.as_ref().map(|dir| {
+            if self.report_exact {
+                dir.clone()
+            } else {
+                dir.join(pipeline)
+            }
+        })
     }
 }
 
@@ -846,7 +835,7 @@ fn season_table(
 fn with_optimum_meta(mut t: Table, optimum: &Table) -> Table {
     for (name, c) in &optimum.columns {
         if let ColumnData::F64(x) = c {
-            t = t.meta(name, format!("{:?}", x[0]));
+            t = t.meta(name, num(x[0]));
         }
     }
     t.meta(
@@ -858,12 +847,6 @@ fn with_optimum_meta(mut t: Table, optimum: &Table) -> Table {
     )
 }
 
-fn meta_num(t: &Table, k: &str) -> Result<f64, String> {
-    t.meta_value(k)
-        .and_then(|v| v.parse().ok())
-        .ok_or_else(|| format!("no numeric metadata `{k}`"))
-}
-
 /// A summary row from a mileage entry (its optimum row) or a season entry.
 fn row_from_mileage(
     t: &Table,
@@ -871,7 +854,7 @@ fn row_from_mileage(
     venue: &str,
     vehicle: &str,
 ) -> Result<SummaryRow, String> {
-    let kind = objective_kind(p);
+    let kind = p.objective;
     if venue == "season" {
         let w = t.f64s("event_weight")?;
         let m = t.f64s("mpg_lost")?;
@@ -882,17 +865,17 @@ fn row_from_mileage(
             venue: venue.into(),
             vehicle: vehicle.into(),
             objective: kind.name().into(),
-            objective_value: meta_num(t, "objective_value")?,
+            objective_value: meta_f64(t, "objective_value")?,
             r3_m: first(t, "r3_m")?,
             aa_deg: first(t, "aa_deg")?,
             r2_m: first(t, "r2_m")?,
             mpg_lost: mean,
             mpg_lost_interval: None,
             current_mpg_lost: None,
-            near_r3_m: (meta_num(t, "near_r3_lo_m")?, meta_num(t, "near_r3_hi_m")?),
+            near_r3_m: (meta_f64(t, "near_r3_lo_m")?, meta_f64(t, "near_r3_hi_m")?),
             near_aa_deg: (
-                meta_num(t, "near_aa_lo_deg")?,
-                meta_num(t, "near_aa_hi_deg")?,
+                meta_f64(t, "near_aa_lo_deg")?,
+                meta_f64(t, "near_aa_hi_deg")?,
             ),
             mpg_per_mm_r3: None,
             mpg_per_deg_aa: None,
@@ -913,17 +896,17 @@ fn row_from_mileage(
         venue: venue.into(),
         vehicle: vehicle.into(),
         objective: kind.name().into(),
-        objective_value: meta_num(t, "objective_value")?,
+        objective_value: meta_f64(t, "objective_value")?,
         r3_m: need("r3_m")?,
         aa_deg: need("aa_deg")?,
         r2_m: need("r2_m")?,
         mpg_lost: need("mpg_lost")?,
         mpg_lost_interval: at("mpg_lost_lo", "optimum")?.zip(at("mpg_lost_hi", "optimum")?),
         current_mpg_lost: at("mpg_lost", "current")?,
-        near_r3_m: (meta_num(t, "near_r3_lo_m")?, meta_num(t, "near_r3_hi_m")?),
+        near_r3_m: (meta_f64(t, "near_r3_lo_m")?, meta_f64(t, "near_r3_hi_m")?),
         near_aa_deg: (
-            meta_num(t, "near_aa_lo_deg")?,
-            meta_num(t, "near_aa_hi_deg")?,
+            meta_f64(t, "near_aa_lo_deg")?,
+            meta_f64(t, "near_aa_hi_deg")?,
         ),
         mpg_per_mm_r3: at("mpg_per_mm_r3", "optimum")?,
         mpg_per_deg_aa: at("mpg_per_deg_aa", "optimum")?,

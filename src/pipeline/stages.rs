@@ -10,11 +10,11 @@ use crate::fit::{Direction, FittedCourse, Segment, SegmentKind};
 use crate::weights::{Bin, Weights};
 
 /// Floats in metadata: Rust's shortest round-trip form, which parses back to the same bits.
-fn num(v: f64) -> String {
+pub(super) fn num(v: f64) -> String {
     format!("{v:?}")
 }
 
-fn meta_f64(t: &Table, key: &str) -> Result<f64, String> {
+pub(super) fn meta_f64(t: &Table, key: &str) -> Result<f64, String> {
     t.meta_value(key)
         .ok_or_else(|| format!("no metadata `{key}`"))?
         .parse()
