@@ -424,44 +424,25 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
             // The curve turns as much as its two lines do (the run's own sum of vertex
             // turns misses what lies beyond its end vertices).
             let lines_turn = transition::deflection(&en, &ex, run.sign);
+            let bend = transition::Bend {
+                points: &near,
+                entry: en,
+                exit: ex,
+                sign: run.sign,
+                turn: lines_turn,
+            };
             let plausible = (20f64.to_radians()..170f64.to_radians()).contains(&turn)
                 && (lines_turn - turn).abs() < 30f64.to_radians()
                 && circle.rms_m.is_finite()
                 && near.len() >= 4;
-            if let Some((plain, best)) = plausible
-                .then(|| {
-                    transition::fit_transition(
-                        &near,
-                        &en,
-                        &ex,
-                        run.sign,
-                        lines_turn,
-                        circle.radius_m,
-                    )
-                })
-                .flatten()
-            {
+            if let Some((plain, best)) = plausible.then(|| bend.fit(circle.radius_m)).flatten() {
                 let n = near.len() as f64;
                 let gain = (plain.rss - best.rss) / (sigma * sigma);
-                let [p0, _, _, p3] = best.points;
-                let ends_in_order =
-                    w.project(p0, lo_edge, hi_edge) < w.project(p3, lo_edge, hi_edge);
-                if best.transition_m > 0.0
-                    && gain > TRANSITION_GAIN * n.ln().max(1.0)
-                    && ends_in_order
-                {
-                    let curv = transition::radius_curvature(
-                        &near,
-                        &en,
-                        &ex,
-                        run.sign,
-                        lines_turn,
-                        best.radius_m,
-                        best.transition_m,
-                    );
-                    let [p0, p1, p2, p3] = best.points;
-                    let at = |q| w.project(q, lo_edge, hi_edge);
-                    let (a0, a3) = (at(p0), at(p3));
+                let at = |q| w.project(q, lo_edge, hi_edge);
+                let [p0, p1, p2, p3] = best.points;
+                let (a0, a3) = (at(p0), at(p3));
+                if best.transition_m > 0.0 && gain > TRANSITION_GAIN * n.ln().max(1.0) && a0 < a3 {
+                    let curv = bend.radius_curvature(best.radius_m, best.transition_m);
                     let (a1, a2) = (at(p1).clamp(a0, a3), at(p2).clamp(a0, a3));
                     let dof_n = (near.len()).saturating_sub(2).max(1);
                     let mut cov = [[f64::NAN; 3]; 3];

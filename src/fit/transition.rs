@@ -158,49 +158,6 @@ fn rss(points: &[[f64; 2]], curve: &[[f64; 2]]) -> f64 {
     total
 }
 
-/// The curve of transition length `l` fitted best over R near `r0`.
-fn best_radius(
-    points: &[[f64; 2]],
-    entry: &Line,
-    exit: &Line,
-    sign: f64,
-    turn: f64,
-    r0: f64,
-    l: f64,
-) -> Option<TransitionCurve> {
-    let score = |r: f64| {
-        build(entry, exit, sign, turn, r, l).map_or(f64::INFINITY, |(c, _, _)| rss(points, &c))
-    };
-    let (r, _) = crate::linkage::golden(score, 0.5 * r0, 2.0 * r0, 1e-3 * r0);
-    let (_, points4, centre) = build(entry, exit, sign, turn, r, l)?;
-    let f = score(r);
-    f.is_finite().then_some(TransitionCurve {
-        radius_m: r,
-        transition_m: l,
-        points: points4,
-        centre,
-        rss: f,
-    })
-}
-
-/// d²RSS/dR² at (R, L), by central differences: the radius's precision.
-pub fn radius_curvature(
-    points: &[[f64; 2]],
-    entry: &Line,
-    exit: &Line,
-    sign: f64,
-    turn: f64,
-    radius_m: f64,
-    transition_m: f64,
-) -> f64 {
-    let h = 0.005 * radius_m;
-    let f = |r: f64| {
-        build(entry, exit, sign, turn, r, transition_m)
-            .map_or(f64::NAN, |(c, _, _)| rss(points, &c))
-    };
-    (f(radius_m + h) - 2.0 * f(radius_m) + f(radius_m - h)) / (h * h)
-}
-
 /// The turn from `entry` to `exit` (normals towards the centre) for a turn to the side
 /// `sign`, radians in (−π, π]: positive when the lines turn the expected way.
 pub fn deflection(entry: &Line, exit: &Line, sign: f64) -> f64 {
@@ -208,63 +165,103 @@ pub fn deflection(entry: &Line, exit: &Line, sign: f64) -> f64 {
     sign * (a[0] * b[1] - a[1] * b[0]).atan2(a[0] * b[0] + a[1] * b[1])
 }
 
-/// Fits the plain tangent arc (L = 0) and the best curve with transitions to `points`,
-/// between `entry` and `exit` (normals towards the centre), for a turn of `turn` radians
-/// (> 0) to the side `sign`. Returns both.
-pub fn fit_transition(
-    points: &[[f64; 2]],
-    entry: &Line,
-    exit: &Line,
-    sign: f64,
-    turn: f64,
-    r0: f64,
-) -> Option<(TransitionCurve, TransitionCurve)> {
-    let plain = best_radius(points, entry, exit, sign, turn, r0, 0.0)?;
-    // L up to what leaves the arc a third of the turn: a turn that is all transition
-    // (clothoid to clothoid) is beyond what a few traced vertices can tell apart.
-    let l_max = turn * plain.radius_m / 3.0;
-    let mut best = plain;
-    for i in 1..=8 {
-        let l = l_max * i as f64 / 8.0;
-        if let Some(c) = best_radius(points, entry, exit, sign, turn, plain.radius_m, l) {
-            if c.rss < best.rss {
-                best = c;
-            }
-        }
+/// A traced turn between its two fitted lines: what the transition curve is fitted to.
+#[derive(Clone, Copy, Debug)]
+pub struct Bend<'a> {
+    /// The traced vertices of the turn (and a neighbour on either side), in driving order.
+    pub points: &'a [[f64; 2]],
+    /// The entry line, normal towards the centre.
+    pub entry: Line,
+    /// The exit line, normal towards the centre.
+    pub exit: Line,
+    /// +1 for a left turn, −1 for a right one.
+    pub sign: f64,
+    /// The turn between the lines, radians (> 0).
+    pub turn: f64,
+}
+
+impl Bend<'_> {
+    fn curve(&self, radius_m: f64, transition_m: f64) -> Option<Built> {
+        build(
+            &self.entry,
+            &self.exit,
+            self.sign,
+            self.turn,
+            radius_m,
+            transition_m,
+        )
     }
-    // Refine L around the best grid value.
-    if best.transition_m > 0.0 {
-        let (mut a, mut b) = (
-            (best.transition_m - l_max / 8.0).max(0.0),
-            (best.transition_m + l_max / 8.0).min(l_max),
-        );
-        for _ in 0..6 {
-            let (m1, m2) = (a + (b - a) / 3.0, b - (b - a) / 3.0);
-            let f = |l| {
-                best_radius(points, entry, exit, sign, turn, best.radius_m, l)
-                    .map_or(f64::INFINITY, |c| c.rss)
-            };
-            if f(m1) <= f(m2) {
-                b = m2;
-            } else {
-                a = m1;
-            }
-        }
-        if let Some(c) = best_radius(
-            points,
-            entry,
-            exit,
-            sign,
-            turn,
-            best.radius_m,
-            0.5 * (a + b),
-        ) {
-            if c.rss < best.rss {
-                best = c;
-            }
-        }
+
+    /// Σ squared distances of the points to the curve (R, L); `None` if it cannot be built.
+    fn rss(&self, radius_m: f64, transition_m: f64) -> Option<f64> {
+        self.curve(radius_m, transition_m)
+            .map(|(c, _, _)| rss(self.points, &c))
     }
-    Some((plain, best))
+
+    /// The curve of transition length `l` fitted best over R near `r0`.
+    fn best_radius(&self, r0: f64, l: f64) -> Option<TransitionCurve> {
+        let score = |r: f64| self.rss(r, l).unwrap_or(f64::INFINITY);
+        let (r, _) = crate::linkage::golden(score, 0.5 * r0, 2.0 * r0, 1e-3 * r0);
+        let (_, points4, centre) = self.curve(r, l)?;
+        let f = score(r);
+        f.is_finite().then_some(TransitionCurve {
+            radius_m: r,
+            transition_m: l,
+            points: points4,
+            centre,
+            rss: f,
+        })
+    }
+
+    /// d²RSS/dR² at (R, L), by central differences: the radius's precision.
+    pub fn radius_curvature(&self, radius_m: f64, transition_m: f64) -> f64 {
+        let h = 0.005 * radius_m;
+        let f = |r: f64| self.rss(r, transition_m).unwrap_or(f64::NAN);
+        (f(radius_m + h) - 2.0 * f(radius_m) + f(radius_m - h)) / (h * h)
+    }
+
+    /// Fits the plain tangent arc (L = 0), starting from radius `r0`, and the best curve
+    /// with transitions. Returns both.
+    pub fn fit(&self, r0: f64) -> Option<(TransitionCurve, TransitionCurve)> {
+        let plain = self.best_radius(r0, 0.0)?;
+        // L up to what leaves the arc a third of the turn: a turn that is all transition
+        // (clothoid to clothoid) is beyond what a few traced vertices can tell apart.
+        let l_max = self.turn * plain.radius_m / 3.0;
+        let mut best = plain;
+        for i in 1..=8 {
+            let l = l_max * i as f64 / 8.0;
+            if let Some(c) = self.best_radius(plain.radius_m, l) {
+                if c.rss < best.rss {
+                    best = c;
+                }
+            }
+        }
+        // Refine L around the best grid value.
+        if best.transition_m > 0.0 {
+            let (mut a, mut b) = (
+                (best.transition_m - l_max / 8.0).max(0.0),
+                (best.transition_m + l_max / 8.0).min(l_max),
+            );
+            for _ in 0..6 {
+                let (m1, m2) = (a + (b - a) / 3.0, b - (b - a) / 3.0);
+                let f = |l| {
+                    self.best_radius(best.radius_m, l)
+                        .map_or(f64::INFINITY, |c| c.rss)
+                };
+                if f(m1) <= f(m2) {
+                    b = m2;
+                } else {
+                    a = m1;
+                }
+            }
+            if let Some(c) = self.best_radius(best.radius_m, 0.5 * (a + b)) {
+                if c.rss < best.rss {
+                    best = c;
+                }
+            }
+        }
+        Some((plain, best))
+    }
 }
 
 #[cfg(test)]
@@ -293,7 +290,14 @@ mod tests {
             .step_by(6)
             .copied()
             .collect();
-        let (plain, best) = fit_transition(&pts, &entry, &exit, 1.0, turn, 45.0).unwrap();
+        let bend = Bend {
+            points: &pts,
+            entry,
+            exit,
+            sign: 1.0,
+            turn,
+        };
+        let (plain, best) = bend.fit(45.0).unwrap();
         assert!((best.radius_m - 40.0).abs() < 0.2, "{best:?}");
         assert!((best.transition_m - 20.0).abs() < 1.0, "{best:?}");
         assert!(
