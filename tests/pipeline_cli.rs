@@ -535,3 +535,39 @@ fn a_vehicle_with_a_current_linkage_shows_it_in_the_summary_and_the_figures() {
         assert!(text(fig).contains("current R3 0.500 m, AA 14.00°"), "{fig}");
     }
 }
+
+#[test]
+fn a_trace_that_does_not_ingest_fails_in_one_line_and_leaves_the_cache_untouched() {
+    let tracks = scratch("bad-trace-tracks");
+    std::fs::create_dir_all(tracks.join("bad")).unwrap();
+    std::fs::write(tracks.join("bad/t.geojson"), "{\"type\":\"Point\"}").unwrap();
+    std::fs::write(
+        tracks.join("bad/venue.toml"),
+        "name = \"bad\"\ntrace = \"t.geojson\"\nsource = \"x\"\nlicence = \"y\"\n",
+    )
+    .unwrap();
+    let pipes = one_pipeline(
+        "bad-trace",
+        "p",
+        "venues = [\"bad\"]\nvehicles = [\"psu-2010\"]\n",
+    );
+    let cache = scratch("bad-trace-cache");
+    let o = out(
+        &cache,
+        &pipes,
+        &["run", "--tracks-dir", tracks.to_str().unwrap()],
+    );
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    let lines: Vec<&str> = err.lines().collect();
+    assert_eq!(lines.len(), 1, "{err}");
+    assert!(
+        lines[0].contains("bad/t.geojson") && lines[0].contains("GeoJSON"),
+        "{err}"
+    );
+    assert!(
+        std::fs::read_dir(&cache).unwrap().next().is_none(),
+        "the cache was written"
+    );
+    assert!(!reports_of(&cache).exists());
+}

@@ -278,6 +278,7 @@ impl Cache {
         let key = parts.key();
         let p = self.paths(&parts.stage, &key);
         let dir = p.parquet.parent().expect("entries live in a stage folder");
+        let new_root = !self.root.exists();
         std::fs::create_dir_all(dir).map_err(|e| cache_error(dir, e))?;
         let lock = OpenOptions::new()
             .create(true)
@@ -303,7 +304,20 @@ impl Cache {
                 return Ok((t, Status::Shared));
             }
         }
-        let table = compute()?.meta("ackertrack.key", key.clone()).meta(
+        let table = match compute() {
+            Ok(t) => t,
+            Err(e) => {
+                // Bad input leaves nothing behind: not the lock, not an empty folder.
+                let _ = std::fs::remove_file(&p.lock);
+                drop(lock);
+                let _ = std::fs::remove_dir(dir);
+                if new_root {
+                    let _ = std::fs::remove_dir(&self.root);
+                }
+                return Err(e);
+            }
+        };
+        let table = table.meta("ackertrack.key", key.clone()).meta(
             "ackertrack.stage",
             format!("{} v{}", parts.stage, parts.version),
         );
