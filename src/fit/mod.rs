@@ -826,26 +826,6 @@ fn find_runs(
     // share of it (same sign, at least a third of the window's mean) are seeds. A turn
     // of many short-edged vertices between long straights is found by the window that
     // spans it, whose end edges are the long, precise ones.
-    const H: usize = 6;
-    let mut z = vec![0.0f64; m];
-    for a in 1..m.saturating_sub(1) {
-        let mut sum = 0.0;
-        for b in a..(a + 2 * H + 1).min(m - 1) {
-            sum += theta[b];
-            let zab = sum / sd_pair(edge_len(a - 1), edge_len(b));
-            // Many overlapping windows are tested per vertex: wider ones need more.
-            let needed = if b - a < 3 { k } else { k + 1.0 };
-            if zab.abs() <= needed {
-                continue;
-            }
-            let share = sum.abs() / (b - a + 1) as f64 / 3.0;
-            for i in a..=b {
-                if theta[i] * sum > 0.0 && theta[i].abs() >= share && zab.abs() > z[i].abs() {
-                    z[i] = zab;
-                }
-            }
-        }
-    }
     // Edge `j` (from vertex j to j+1) is a straight drawn as one chord when it is much
     // longer than the edges on both sides: inside one arc, spacing varies by 3× at most.
     let straight_between = |j: usize| {
@@ -861,6 +841,30 @@ fn find_runs(
         };
         edge_len(j) > 4.0 * before.min(after)
     };
+    const H: usize = 6;
+    let mut z = vec![0.0f64; m];
+    for a in 1..m.saturating_sub(1) {
+        let mut sum = 0.0;
+        for b in a..(a + 2 * H + 1).min(m - 1) {
+            if b > a && straight_between(b - 1) {
+                // A window never spans a straight drawn as one chord.
+                break;
+            }
+            sum += theta[b];
+            let zab = sum / sd_pair(edge_len(a - 1), edge_len(b));
+            // Many overlapping windows are tested per vertex: wider ones need more.
+            let needed = if b - a < 3 { k } else { k + 1.0 };
+            if zab.abs() <= needed {
+                continue;
+            }
+            let share = sum.abs() / (b - a + 1) as f64 / 3.0;
+            for i in a..=b {
+                if theta[i] * sum > 0.0 && theta[i].abs() >= share && zab.abs() > z[i].abs() {
+                    z[i] = zab;
+                }
+            }
+        }
+    }
     let mut runs: Vec<Run> = Vec::new();
     let mut i = 1;
     while i + 1 < m {
@@ -924,8 +928,10 @@ fn find_runs(
             .chain(r.first..r.last)
             .map(edge_len)
             .fold(0.0f64, f64::max);
-        let short =
-            (prev.last..r.first).all(|e| edge_len(e) <= 1.5 * inside && !straight_between(e));
+        // Two single-vertex runs have no edge of their own to compare with: then any gap
+        // edge that is not a straight drawn as one chord is short.
+        let short = (prev.last..r.first)
+            .all(|e| (inside == 0.0 || edge_len(e) <= 1.5 * inside) && !straight_between(e));
         let gap_turn: f64 = theta[prev.last + 1..r.first].iter().sum();
         let both: f64 = theta[prev.first..=prev.last]
             .iter()
