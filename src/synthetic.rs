@@ -126,11 +126,13 @@ pub fn random_pieces(rng: &mut Rng) -> Vec<Piece> {
                     (log_uniform(rng, 12.0, 80.0), -sign * t),
                 ]
             } else if kind < 0.22 {
-                // Compound: two radii, one direction.
-                let r2 = r * rng.range(1.6, 2.5);
+                // Compound: two radii, one direction, the second 1.6–2.5 times the first
+                // (both within the 250 m the courses use).
+                let ratio = rng.range(1.6, 2.5);
+                let r1 = r.min(250.0 / ratio);
                 vec![
-                    (r, sign * rng.range(40.0, 90.0).to_radians()),
-                    (r2.min(250.0), sign * rng.range(40.0, 90.0).to_radians()),
+                    (r1, sign * rng.range(40.0, 90.0).to_radians()),
+                    (r1 * ratio, sign * rng.range(40.0, 90.0).to_radians()),
                 ]
             } else if kind < 0.30 {
                 // Hairpin beyond 180°.

@@ -7,7 +7,8 @@
 //!    the scatter of its vertices about their neighbours' chords and is thinned to 5 m
 //!    edges (`working_noise`).
 //! 2. **Turns.** At every vertex, the heading change. Windows of up to 13 vertices whose
-//!    total change exceeds `k` noise deviations of their two end edges seed turns; runs
+//!    total change exceeds `k` noise deviations of their two end edges (and which do not
+//!    span a straight drawn as one long chord) seed turns; runs
 //!    of seeds of one sign grow over neighbours that turn alike, bridge a vertex or two
 //!    that noise flipped (even when they formed a short opposite run that undoes less
 //!    than half the turn), and never chain or bridge across a straight drawn as one long chord; a
@@ -21,11 +22,12 @@
 //!    ([`circle::geometric`]), each tangency weighted by the inverse variance of its
 //!    line's offset where the arc meets it (a line of few vertices extrapolated far to
 //!    the turn is a weak constraint). A vertex at the turn's edge that sits far off the circle
-//!    belongs to the straight and is dropped. A turn that two circles explain far better
-//!    than one is split into a compound turn (`split_compound`). The radius's standard
-//!    error comes from the fit's covariance, scaled by the arc's own scatter when it has
-//!    many residual degrees of freedom, else by the larger of that scatter and the lap's
-//!    pooled residual noise.
+//!    belongs to the straight and is dropped. A turn that two circles explain
+//!    significantly better than one (a χ² test on the fall in residuals, every vertex
+//!    of the turn counted) is split, and each part may split once more (`split_turn`):
+//!    compound turns of two or three radii, and turns the trace merged across a short
+//!    straight. The radius's standard error comes from the fit's covariance, scaled by
+//!    the larger of the arc's own scatter and the lap's pooled residual noise.
 //! 5. **Extents.** An arc runs between its tangent points on the neighbouring lines (or
 //!    the middle of the edge to a neighbouring arc); straights fill the rest, so the
 //!    segments' lengths add up to the course length exactly.
@@ -354,7 +356,8 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
     }
     for (k, run) in runs.iter().enumerate() {
         let range = orig_range(run.first, run.last);
-        let mut pts: Vec<[f64; 2]> = w.pts[range.clone()].to_vec();
+        let full_pts: Vec<[f64; 2]> = w.pts[range.clone()].to_vec();
+        let mut pts = full_pts.clone();
         let mut lo_idx = *range.start();
         let oriented = |l: &Option<StraightFit>, end: [f64; 2]| {
             l.map(|f| orient(f.line, &pts).weighted(f.weight_at(end)))
@@ -469,42 +472,47 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
             }
         }
         // A compound turn (two radii, one direction) fits two circles far better than one.
-        let compound = split_compound(&pts, entry, exit, &circle, sigma).filter(|(q, c1, c2)| {
-            // Unless clothoid transitions explain the turn nearly as well.
-            let rss = c1.rms_m.powi(2) * *q as f64 + c2.rms_m.powi(2) * (pts.len() - q) as f64;
-            transition_fit.as_ref().is_none_or(|t| rss < 0.25 * t.1)
-        });
-        if let Some((q, c1, c2)) = compound {
-            let s_b = 0.5 * (w.s[lo_idx + q - 1] + w.s[lo_idx + q]);
-            let share = q as f64 / pts.len() as f64;
-            for (c, turn, a, b, n, l) in [
-                (
-                    c1,
-                    run.turn * share,
-                    s_in,
-                    s_b,
-                    q,
-                    usize::from(entry.is_some()),
-                ),
-                (
-                    c2,
-                    run.turn * (1.0 - share),
-                    s_b,
-                    s_out,
-                    pts.len() - q,
-                    usize::from(exit.is_some()),
-                ),
-            ] {
+        // A compound turn (two or more radii, or turns merged across a straight the trace
+        // drew as one chord) fits several circles far better than one. The split is tried
+        // on every vertex of the turn, before edge vertices were dropped: those that sat
+        // far off the single circle are the ones a second circle explains.
+        let split = split_turn(&full_pts, entry, exit, &circle, sigma, SPLIT_DEPTH)
+            .map(|parts| (parts, *range.start()))
+            .or_else(|| {
+                split_turn(&pts, entry, exit, &circle, sigma, SPLIT_DEPTH).map(|p| (p, lo_idx))
+            })
+            .filter(|(parts, _)| {
+                // Unless clothoid transitions explain the turn nearly as well.
+                let rss: f64 = parts.iter().map(|p| p.rss()).sum();
+                transition_fit.as_ref().is_none_or(|t| rss < 0.25 * t.1)
+            });
+        if let Some((parts, lo)) = split {
+            let total: usize = parts.iter().map(|p| p.count).sum();
+            let last = parts.len() - 1;
+            let mut a = s_in;
+            for (i, part) in parts.iter().enumerate() {
+                let b = if i == last {
+                    s_out
+                } else {
+                    let q = lo + part.start + part.count;
+                    0.5 * (w.s[q - 1] + w.s[q])
+                };
+                let n_lines = usize::from(i == 0 && entry.is_some())
+                    + usize::from(i == last && exit.is_some());
                 arcs.push(ArcFit {
-                    circle: c,
-                    run: Run { turn, ..*run },
+                    circle: part.circle,
+                    run: Run {
+                        turn: run.turn * part.count as f64 / total as f64,
+                        ..*run
+                    },
                     run_index: k,
-                    n_points: n,
-                    n_lines: l,
+                    n_points: part.count,
+                    n_lines,
                     s_in: a,
                     s_out: b,
                     transition: None,
                 });
+                a = b;
             }
             continue;
         }
@@ -599,15 +607,15 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
         while (sweep - a.run.turn).abs() > PI {
             sweep += 2.0 * PI * (a.run.turn - sweep).signum();
         }
-        // With many residual degrees of freedom an arc's own scatter is the better noise
-        // estimate (a dense trace); with few, the lap's pooled noise is.
+        // The noise to scale the covariance by: the arc's own scatter or the lap's pooled
+        // noise, whichever is larger. An arc that fits worse than the lap (a transition
+        // it does not model, a second radius) is less certain than the pooled noise says;
+        // one that fits better by chance is no more certain than the trace it came from
+        // (taking its own scatter alone left the 95 % intervals of arcs of 9–11 vertices
+        // holding the true radius only 66 % of the time).
         let own_dof = (a.n_points + a.n_lines).saturating_sub(3);
         let own = c.rms_m * (a.n_points as f64 / own_dof.max(1) as f64).sqrt();
-        let scale = if own_dof >= 8 && c.rms_m.is_finite() {
-            own.max(1e-3)
-        } else if own_dof >= 1 && own.is_finite() {
-            // An arc that fits worse than the lap's noise (a transition it does not
-            // model, a second radius) is less certain than the pooled noise says.
+        let scale = if own_dof >= 1 && own.is_finite() {
             own.max(pooled)
         } else {
             pooled
@@ -676,22 +684,50 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
     }
 }
 
-/// Splits a turn's points in two where two circles (each tangent to its own straight)
-/// explain them far better than one: residual sum of squares below a quarter of the
-/// single circle's, a single circle that misses by more than twice the noise, and radii
-/// that differ by more than 30 %. Returns the split index and the two circles.
-fn split_compound(
+/// One circle of a turn split in parts: its points are `start..start + count` of the
+/// turn's.
+#[derive(Clone, Copy, Debug)]
+struct Part {
+    start: usize,
+    count: usize,
+    circle: circle::Circle,
+}
+
+impl Part {
+    fn rss(&self) -> f64 {
+        self.circle.rms_m.powi(2) * self.count as f64
+    }
+}
+
+/// How many times a part may be split again: a turn becomes at most 2^depth circles.
+const SPLIT_DEPTH: usize = 2;
+
+/// Residual sum of squares of points about a circle.
+fn circle_rss(pts: &[[f64; 2]], c: &circle::Circle) -> f64 {
+    pts.iter()
+        .map(|p| (dist(*p, c.centre) - c.radius_m).powi(2))
+        .sum()
+}
+
+/// Splits a turn's points where two circles (the first tangent to the entry line, the
+/// second to the exit line) explain them significantly better than `one`: the residual
+/// sum of squares falls by more than [`COMPOUND_CHI2`] noise variances, and the radii
+/// differ by more than 30 % or the single circle misses by more than three times the
+/// noise (two turns of like radius merged across a short straight). Each part is then
+/// split again, `depth` times at most. `None` when one circle will do.
+fn split_turn(
     pts: &[[f64; 2]],
     entry: Option<Line>,
     exit: Option<Line>,
     one: &circle::Circle,
     sigma: f64,
-) -> Option<(usize, circle::Circle, circle::Circle)> {
+    depth: usize,
+) -> Option<Vec<Part>> {
     let n = pts.len();
-    if n < 6 || !one.rms_m.is_finite() || one.rms_m < 2.0 * sigma {
+    if depth == 0 || n < 6 || !one.rms_m.is_finite() {
         return None;
     }
-    let rss_one = one.rms_m.powi(2) * n as f64;
+    let rss_one = circle_rss(pts, one);
     let fit_part = |p: &[[f64; 2]], line: Option<Line>| {
         let lines: Vec<Line> = line.into_iter().collect();
         let start = taubin(p).filter(|g| g.1 < 1e5)?;
@@ -702,7 +738,7 @@ fn split_compound(
         let (Some(c1), Some(c2)) = (fit_part(&pts[..q], entry), fit_part(&pts[q..], exit)) else {
             return;
         };
-        let rss = c1.rms_m.powi(2) * q as f64 + c2.rms_m.powi(2) * (n - q) as f64;
+        let rss = circle_rss(&pts[..q], &c1) + circle_rss(&pts[q..], &c2);
         if best.as_ref().is_none_or(|b| rss < b.0) {
             *best = Some((rss, q, c1, c2));
         }
@@ -722,7 +758,35 @@ fn split_compound(
     }
     let (rss, q, c1, c2) = best?;
     let ratio = c1.radius_m.max(c2.radius_m) / c1.radius_m.min(c2.radius_m);
-    (rss < 0.25 * rss_one && ratio > 1.3).then_some((q, c1, c2))
+    let gain = (rss_one - rss) / (sigma * sigma);
+    let misfit = rss_one / n as f64 > (3.0 * sigma).powi(2);
+    if gain <= COMPOUND_CHI2 || !(ratio > 1.3 || misfit) {
+        return None;
+    }
+    let mut parts = Vec::new();
+    for (start, count, line_in, line_out, c) in
+        [(0, q, entry, None, c1), (q, n - q, None, exit, c2)]
+    {
+        match split_turn(
+            &pts[start..start + count],
+            line_in,
+            line_out,
+            &c,
+            sigma,
+            depth - 1,
+        ) {
+            Some(sub) => parts.extend(sub.into_iter().map(|p| Part {
+                start: start + p.start,
+                ..p
+            })),
+            None => parts.push(Part {
+                start,
+                count,
+                circle: c,
+            }),
+        }
+    }
+    Some(parts)
 }
 
 /// An arc squeezed to almost nothing by its neighbours (under a metre, or turning less
@@ -802,7 +866,9 @@ fn point_at(w: &Work, s: f64) -> [f64; 2] {
 ///
 /// 1. a vertex *seeds* a turn when the heading change over some window of up to 13
 ///    vertices around it exceeds `k` noise deviations of the window's end edges and
-///    its own change has the same sign and at least a third of the window's mean;
+///    its own change has the same sign and at least a third of the window's mean (a
+///    window never spans a straight drawn as one chord: the vertex at its far end
+///    belongs to another turn);
 /// 2. consecutive seeds of one sign form a run (unless the edge between them is a
 ///    straight drawn as one long chord), which grows over neighbours that turn
 ///    the same way by at least a third of the run's typical vertex (the tangent points
@@ -821,11 +887,6 @@ fn find_runs(
     let m = theta.len();
     let k = options.threshold_sigmas;
     let sd_pair = |a: f64, b: f64| sigma * 2f64.sqrt() * (1.0 / (a * a) + 1.0 / (b * b)).sqrt();
-    // Every window a..=b of up to 2H+1 vertices, entered by edge a-1 and left by edge b:
-    // where its heading change is significant, the vertices inside that carry their
-    // share of it (same sign, at least a third of the window's mean) are seeds. A turn
-    // of many short-edged vertices between long straights is found by the window that
-    // spans it, whose end edges are the long, precise ones.
     // Edge `j` (from vertex j to j+1) is a straight drawn as one chord when it is much
     // longer than the edges on both sides: inside one arc, spacing varies by 3× at most.
     let straight_between = |j: usize| {
@@ -841,6 +902,11 @@ fn find_runs(
         };
         edge_len(j) > 4.0 * before.min(after)
     };
+    // Every window a..=b of up to 2H+1 vertices, entered by edge a-1 and left by edge b:
+    // where its heading change is significant, the vertices inside that carry their
+    // share of it (same sign, at least a third of the window's mean) are seeds. A turn
+    // of many short-edged vertices between long straights is found by the window that
+    // spans it, whose end edges are the long, precise ones.
     const H: usize = 6;
     let mut z = vec![0.0f64; m];
     for a in 1..m.saturating_sub(1) {
@@ -1068,6 +1134,12 @@ const MIN_RADIUS_M: f64 = 3.0;
 /// more than this many times `ln(n)` noise variances (a BIC-like penalty for the extra
 /// parameter).
 const TRANSITION_GAIN: f64 = 1.0;
+
+/// A turn is split into two circles when that lowers its residual sum of squares by more
+/// than this many noise variances: the 99.9th percentile of χ² with four degrees of
+/// freedom (the second circle's centre and radius and the split point, less the
+/// tangency the first circle gives up), so noise alone splits one turn in a thousand.
+const COMPOUND_CHI2: f64 = 18.47;
 
 fn fit_circle(pts: &[[f64; 2]], lines: &[Line], guess: ([f64; 2], f64)) -> Option<circle::Circle> {
     let c = geometric(pts, lines, guess)?;
