@@ -163,7 +163,9 @@ pub const INTERVAL_SAMPLES: usize = 400;
 /// standard error (a traced map gives no more). Radii are drawn independently and
 /// log-normally, `r·exp(z·se/r)` with `z ~ N(0, 1)` — a radius error is a relative one,
 /// and a radius cannot turn negative — the loss is recomputed for each draw, and the
-/// 2.5th and 97.5th percentiles are returned. A draw tighter than the linkage can steer
+/// 2.5th and 97.5th percentiles are returned. Each turn keeps its heading change (the
+/// lines on either side fix it): a tighter draw is a shorter turn, the rest of the lap
+/// driven straight ([`Weights::with_radii`]). A draw tighter than the linkage can steer
 /// is taken at the tightest radius it can (the driver cannot turn tighter than lock).
 /// Turns without a standard error keep their radius. `None` when no draw can be evaluated.
 pub fn loss_interval(

@@ -21,13 +21,17 @@
 //!    original vertex in its span, held tangent to the straights on either side
 //!    ([`circle::geometric`]), each tangency weighted by the inverse variance of its
 //!    line's offset where the arc meets it (a line of few vertices extrapolated far to
-//!    the turn is a weak constraint). A vertex at the turn's edge that sits far off the circle
+//!    the turn is a weak constraint, and one whose vertices scatter more than the noise
+//!    is weaker by as much). A vertex at the turn's edge that sits far off the circle
 //!    belongs to the straight and is dropped. A turn that two circles explain
 //!    significantly better than one (a χ² test on the fall in residuals, every vertex
 //!    of the turn counted) is split, and each part may split once more (`split_turn`):
 //!    compound turns of two or three radii, and turns the trace merged across a short
 //!    straight. The radius's standard error comes from the fit's covariance, scaled by
-//!    the larger of the arc's own scatter and the lap's pooled residual noise.
+//!    the larger of the arc's own scatter and the lap's pooled residual noise, plus
+//!    the variance of the choices the trace cannot settle: whether to split (and
+//!    where), whether the turn has transitions — each alternative's radius weighted by
+//!    its plausibility, as in Bayesian model averaging.
 //! 5. **Extents.** An arc runs between its tangent points on the neighbouring lines (or
 //!    the middle of the edge to a neighbouring arc); straights fill the rest, so the
 //!    segments' lengths add up to the course length exactly.
@@ -346,6 +350,8 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
         s_out: f64,
         /// Where the arc proper starts and ends, when clothoid transitions lead into it.
         transition: Option<(f64, f64)>,
+        /// Variance of the radius from the choice of model, m² (see below).
+        model_var_m2: f64,
     }
     let mut arcs: Vec<ArcFit> = Vec::new();
     let mut sq = 0.0;
@@ -360,7 +366,7 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
         let mut pts = full_pts.clone();
         let mut lo_idx = *range.start();
         let oriented = |l: &Option<StraightFit>, end: [f64; 2]| {
-            l.map(|f| orient(f.line, &pts).weighted(f.weight_at(end)))
+            l.map(|f| orient(f.line, &pts).weighted(f.weight_at(end, sigma)))
         };
         let entry = oriented(&lines[k], pts[0]);
         let exit = oriented(&lines[k + 1], pts[pts.len() - 1]);
@@ -392,10 +398,6 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
             rms_m: f64::NAN,
             unit_covariance: [[f64::NAN; 3]; 3],
         });
-        if circle.rms_m.is_finite() {
-            sq += circle.rms_m.powi(2) * pts.len() as f64;
-            dof += (pts.len() + tangents.len()).saturating_sub(3);
-        }
         // Extents: tangent points on the lines, else the middle of the edge to the
         // neighbouring turn.
         let first = keep[run.first];
@@ -418,6 +420,12 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
         };
         // Clothoid transitions, where they explain the turn significantly better.
         let mut transition_fit: Option<(ArcFit, f64)> = None;
+        // Whether a turn has clothoid transitions is often undecidable from a hand trace
+        // (a 20 m clothoid into a 50 m arc moves the curve 0.3 m). The radius is that of
+        // the model chosen, but its variance carries the other model's disagreement,
+        // weighted by how plausible the other model is (each model's weight from its
+        // BIC, as in Bayesian model averaging).
+        let mut model_var_m2 = 0.0;
         if let (Some(en), Some(ex)) = (entry, exit) {
             let turn = run.turn.abs();
             let lo = first.saturating_sub(1);
@@ -444,6 +452,12 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
                 let at = |q| w.project(q, lo_edge, hi_edge);
                 let [p0, p1, p2, p3] = best.points;
                 let (a0, a3) = (at(p0), at(p3));
+                let p_transition =
+                    1.0 / (1.0 + (-0.5 * (gain - TRANSITION_GAIN * n.ln().max(1.0))).exp());
+                let disagreement = (best.radius_m - circle.radius_m).powi(2);
+                if best.transition_m > 0.0 {
+                    model_var_m2 = p_transition * disagreement;
+                }
                 if best.transition_m > 0.0 && gain > TRANSITION_GAIN * n.ln().max(1.0) && a0 < a3 {
                     let curv = bend.radius_curvature(best.radius_m, best.transition_m);
                     let (a1, a2) = (at(p1).clamp(a0, a3), at(p2).clamp(a0, a3));
@@ -465,27 +479,31 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
                             s_in: a0,
                             s_out: a3,
                             transition: Some((a1, a2.max(a1))),
+                            model_var_m2: (1.0 - p_transition) * disagreement,
                         },
                         best.rss,
                     ));
                 }
             }
         }
-        // A compound turn (two radii, one direction) fits two circles far better than one.
         // A compound turn (two or more radii, or turns merged across a straight the trace
         // drew as one chord) fits several circles far better than one. The split is tried
         // on every vertex of the turn, before edge vertices were dropped: those that sat
         // far off the single circle are the ones a second circle explains.
-        let split = split_turn(&full_pts, entry, exit, &circle, sigma, SPLIT_DEPTH)
-            .map(|parts| (parts, *range.start()))
-            .or_else(|| {
-                split_turn(&pts, entry, exit, &circle, sigma, SPLIT_DEPTH).map(|p| (p, lo_idx))
-            })
-            .filter(|(parts, _)| {
-                // Unless clothoid transitions explain the turn nearly as well.
-                let rss: f64 = parts.iter().map(|p| p.rss()).sum();
-                transition_fit.as_ref().is_none_or(|t| rss < 0.25 * t.1)
-            });
+        let (split, declined_var_m2) =
+            match split_turn(&full_pts, entry, exit, &circle, sigma, SPLIT_DEPTH) {
+                (Some(parts), _) => (Some((parts, *range.start())), 0.0),
+                (None, full_declined) => {
+                    let (parts, declined) =
+                        split_turn(&pts, entry, exit, &circle, sigma, SPLIT_DEPTH);
+                    (parts.map(|p| (p, lo_idx)), declined.max(full_declined))
+                }
+            };
+        let split = split.filter(|(parts, _)| {
+            // Unless clothoid transitions explain the turn nearly as well.
+            let rss: f64 = parts.iter().map(|p| p.rss()).sum();
+            transition_fit.as_ref().is_none_or(|t| rss < 0.25 * t.1)
+        });
         if let Some((parts, lo)) = split {
             let total: usize = parts.iter().map(|p| p.count).sum();
             let last = parts.len() - 1;
@@ -511,6 +529,7 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
                     s_in: a,
                     s_out: b,
                     transition: None,
+                    model_var_m2: part.model_var_m2,
                 });
                 a = b;
             }
@@ -529,7 +548,14 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
             s_in,
             s_out,
             transition: None,
+            model_var_m2: model_var_m2 + declined_var_m2,
         });
+    }
+    // The lap's noise from the fits it keeps (a single circle that a split replaced
+    // misses by metres, and would make every arc look uncertain).
+    for a in arcs.iter().filter(|a| a.circle.rms_m.is_finite()) {
+        sq += a.circle.rms_m.powi(2) * a.n_points as f64;
+        dof += (a.n_points + a.n_lines).saturating_sub(3);
     }
     let pooled = if dof > 0 {
         (sq / dof as f64).sqrt()
@@ -620,7 +646,7 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
         } else {
             pooled
         };
-        let se = (c.unit_covariance[2][2] * scale * scale).sqrt();
+        let se = (c.unit_covariance[2][2] * scale * scale + a.model_var_m2).sqrt();
         let direction = if a.run.sign > 0.0 {
             Direction::Left
         } else {
@@ -691,6 +717,8 @@ struct Part {
     start: usize,
     count: usize,
     circle: circle::Circle,
+    /// Variance of its radius from the choice of split, m².
+    model_var_m2: f64,
 }
 
 impl Part {
@@ -715,6 +743,12 @@ fn circle_rss(pts: &[[f64; 2]], c: &circle::Circle) -> f64 {
 /// differ by more than 30 % or the single circle misses by more than three times the
 /// noise (two turns of like radius merged across a short straight). Each part is then
 /// split again, `depth` times at most. `None` when one circle will do.
+///
+/// The decision is uncertain near the threshold: with `p` the split's plausibility (a
+/// logistic in the gain over the threshold, as BIC weights are), each part carries
+/// `(1 − p)` times its radius's squared disagreement with the single circle as a model
+/// variance, and a declined split returns `p` times the two circles' mean squared
+/// disagreement for the single circle.
 fn split_turn(
     pts: &[[f64; 2]],
     entry: Option<Line>,
@@ -722,10 +756,10 @@ fn split_turn(
     one: &circle::Circle,
     sigma: f64,
     depth: usize,
-) -> Option<Vec<Part>> {
+) -> (Option<Vec<Part>>, f64) {
     let n = pts.len();
     if depth == 0 || n < 6 || !one.rms_m.is_finite() {
-        return None;
+        return (None, 0.0);
     }
     let rss_one = circle_rss(pts, one);
     let fit_part = |p: &[[f64; 2]], line: Option<Line>| {
@@ -733,60 +767,73 @@ fn split_turn(
         let start = taubin(p).filter(|g| g.1 < 1e5)?;
         fit_circle(p, &lines, start)
     };
-    let mut best: Option<(f64, usize, circle::Circle, circle::Circle)> = None;
-    let try_split = |q: usize, best: &mut Option<(f64, usize, circle::Circle, circle::Circle)>| {
-        let (Some(c1), Some(c2)) = (fit_part(&pts[..q], entry), fit_part(&pts[q..], exit)) else {
-            return;
-        };
+    // Every split point tried: (rss, q, first circle, second circle).
+    let try_split = |q: usize| {
+        let (c1, c2) = (fit_part(&pts[..q], entry)?, fit_part(&pts[q..], exit)?);
         let rss = circle_rss(&pts[..q], &c1) + circle_rss(&pts[q..], &c2);
-        if best.as_ref().is_none_or(|b| rss < b.0) {
-            *best = Some((rss, q, c1, c2));
-        }
+        Some((rss, q, c1, c2))
     };
     // At most 16 split points on a coarse grid, then every point around the best one:
     // a dense trace's turn of hundreds of points stays linear in its length.
     let step = ((n - 5) / 16).max(1);
-    for q in (3..=n - 3).step_by(step) {
-        try_split(q, &mut best);
-    }
+    let mut tried: Vec<(f64, usize, circle::Circle, circle::Circle)> =
+        (3..=n - 3).step_by(step).filter_map(try_split).collect();
+    let best_of = |tried: &[(f64, usize, circle::Circle, circle::Circle)]| {
+        tried.iter().copied().min_by(|a, b| a.0.total_cmp(&b.0))
+    };
     if step > 1 {
-        if let Some(q0) = best.as_ref().map(|b| b.1) {
-            for q in q0.saturating_sub(step).max(3)..=(q0 + step).min(n - 3) {
-                try_split(q, &mut best);
-            }
+        if let Some(q0) = best_of(&tried).map(|b| b.1) {
+            let around = q0.saturating_sub(step).max(3)..=(q0 + step).min(n - 3);
+            tried.extend(around.filter(|q| q != &q0).filter_map(try_split));
         }
     }
-    let (rss, q, c1, c2) = best?;
+    let Some((rss, q, c1, c2)) = best_of(&tried) else {
+        return (None, 0.0);
+    };
+    // Where the turn changes radius is uncertain too: each part's radius varies over the
+    // split points as their likelihoods weigh them.
+    let (mut w_sum, mut m1, mut m2, mut s1, mut s2) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for t in &tried {
+        let w = (-(t.0 - rss) / (2.0 * sigma * sigma)).exp();
+        w_sum += w;
+        m1 += w * t.2.radius_m;
+        m2 += w * t.3.radius_m;
+        s1 += w * t.2.radius_m.powi(2);
+        s2 += w * t.3.radius_m.powi(2);
+    }
+    let spread = |m: f64, s: f64| (s / w_sum - (m / w_sum).powi(2)).max(0.0);
+    let split_var = [spread(m1, s1), spread(m2, s2)];
     let ratio = c1.radius_m.max(c2.radius_m) / c1.radius_m.min(c2.radius_m);
     let gain = (rss_one - rss) / (sigma * sigma);
     let misfit = rss_one / n as f64 > (3.0 * sigma).powi(2);
-    if gain <= COMPOUND_CHI2 || !(ratio > 1.3 || misfit) {
-        return None;
+    if !(ratio > 1.3 || misfit) {
+        return (None, 0.0);
+    }
+    let p = 1.0 / (1.0 + (-0.5 * (gain - COMPOUND_CHI2)).exp());
+    let disagreement = |c: &circle::Circle| (c.radius_m - one.radius_m).powi(2);
+    if gain <= COMPOUND_CHI2 {
+        return (None, p * 0.5 * (disagreement(&c1) + disagreement(&c2)));
     }
     let mut parts = Vec::new();
-    for (start, count, line_in, line_out, c) in
-        [(0, q, entry, None, c1), (q, n - q, None, exit, c2)]
-    {
-        match split_turn(
-            &pts[start..start + count],
-            line_in,
-            line_out,
-            &c,
-            sigma,
-            depth - 1,
-        ) {
-            Some(sub) => parts.extend(sub.into_iter().map(|p| Part {
+    for (start, count, line_in, line_out, c, var) in [
+        (0, q, entry, None, c1, split_var[0]),
+        (q, n - q, None, exit, c2, split_var[1]),
+    ] {
+        let sub_pts = &pts[start..start + count];
+        match split_turn(sub_pts, line_in, line_out, &c, sigma, depth - 1) {
+            (Some(sub), _) => parts.extend(sub.into_iter().map(|p| Part {
                 start: start + p.start,
                 ..p
             })),
-            None => parts.push(Part {
+            (None, declined) => parts.push(Part {
                 start,
                 count,
                 circle: c,
+                model_var_m2: (1.0 - p) * disagreement(&c) + declined + var,
             }),
         }
     }
-    Some(parts)
+    (Some(parts), 0.0)
 }
 
 /// An arc squeezed to almost nothing by its neighbours (under a metre, or turning less
@@ -1042,7 +1089,7 @@ struct StraightFit {
 
 impl StraightFit {
     /// Weight of a tangency to this line near `p` (see [`Line::weight`]).
-    fn weight_at(&self, p: [f64; 2]) -> f64 {
+    fn weight_at(&self, p: [f64; 2], sigma: f64) -> f64 {
         let n = self.line.n;
         let u = (p[0] - self.centroid[0]) * n[1] - (p[1] - self.centroid[1]) * n[0];
         let var = 1.0 / self.count as f64
@@ -1051,7 +1098,14 @@ impl StraightFit {
             } else {
                 0.0
             };
-        1.0 / var
+        // A line whose vertices scatter more than the noise (a missed chicane, a
+        // vertex of the turn taken for the straight) is that much less certain.
+        let scatter = if self.count > 2 {
+            (self.rss / (self.count - 2) as f64 / (sigma * sigma)).max(1.0)
+        } else {
+            1.0
+        };
+        1.0 / (var * scatter)
     }
 }
 

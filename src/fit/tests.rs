@@ -132,3 +132,77 @@ fn clothoid_transitions_are_found_with_their_length_and_the_arc_radius() {
     let widest = w.turns().iter().map(|t| t.radius_m).fold(0.0, f64::max);
     assert!(widest > 300.0, "the clothoids' gentle ends: {widest}");
 }
+
+/// `n` corners of `corner` pieces (each turning 360°/n), 200 m straights between them,
+/// traced with `noise_m` of noise (a vertex every 6–18° of heading) and fitted: the arcs
+/// of the lap.
+fn fitted_lap(
+    n: usize,
+    corner: &[crate::synthetic::Piece],
+    noise_m: f64,
+    seed: u64,
+) -> Vec<Segment> {
+    use crate::synthetic::{trace, Piece};
+    let mut pieces = Vec::new();
+    for _ in 0..n {
+        pieces.push(Piece::Straight(200.0));
+        pieces.extend_from_slice(corner);
+    }
+    let syn = trace(pieces, noise_m, &mut crate::rng::Rng::new(seed));
+    let f = fit(
+        &course(syn.trace_xy.clone(), true),
+        &FitOptions {
+            noise_m,
+            ..FitOptions::default()
+        },
+    );
+    f.segments
+        .into_iter()
+        .filter(|s| s.kind == SegmentKind::Arc)
+        .collect()
+}
+
+#[test]
+fn compound_turns_split_into_their_two_radii() {
+    use crate::synthetic::Piece;
+    // A stadium whose two ends are each 90° at 25 m, then 90° at 70 m.
+    let corner = [Piece::Arc(25.0, PI / 2.0), Piece::Arc(70.0, PI / 2.0)];
+    let (mut corners, mut split) = (0, 0);
+    for seed in 1..=10 {
+        let arcs = fitted_lap(2, &corner, 0.5, seed);
+        corners += 2;
+        // A split corner: an arc near 25 m followed by one near 70 m.
+        split += arcs
+            .windows(2)
+            .filter(|p| {
+                let (a, b) = (p[0].radius_m.unwrap(), p[1].radius_m.unwrap());
+                (a - 25.0).abs() < 0.15 * 25.0 && (b - 70.0).abs() < 0.15 * 70.0
+            })
+            .count();
+    }
+    eprintln!("split {split} of {corners}");
+    assert!(
+        split * 10 >= corners * 8,
+        "{split} of {corners} corners split"
+    );
+}
+
+#[test]
+fn plain_turns_stay_whole_and_their_intervals_hold_the_radius() {
+    use crate::synthetic::Piece;
+    let corner = [Piece::Arc(40.0, PI / 2.0)];
+    let (mut arcs, mut covered) = (0, 0);
+    for seed in 1..=10 {
+        for a in fitted_lap(4, &corner, 0.5, seed) {
+            arcs += 1;
+            let (r, se) = (a.radius_m.unwrap(), a.radius_se_m.unwrap());
+            covered += usize::from((r - 40.0).abs() <= 1.96 * se);
+        }
+    }
+    eprintln!("arcs {arcs} covered {covered}");
+    assert_eq!(arcs, 40, "no corner split or lost");
+    assert!(
+        covered * 100 >= arcs * 85,
+        "{covered} of {arcs} intervals hold 40 m"
+    );
+}

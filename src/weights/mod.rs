@@ -201,11 +201,21 @@ impl Weights {
         self
     }
 
-    /// The same course with every turn's radius replaced (for propagating uncertainty).
+    /// The same course with every turn's radius replaced, each turn keeping its heading
+    /// change (for propagating uncertainty): a turn's length scales with its radius, and
+    /// the distance it gains or loses is driven straight. Should the turns outgrow the
+    /// lap, the lap grows with them.
     pub fn with_radii(&self, radii_m: &[f64]) -> Self {
         let mut w = self.clone();
         for (t, &r) in w.turns.iter_mut().zip(radii_m) {
+            t.length_m *= r / t.radius_m;
             t.radius_m = r;
+        }
+        let turns_m: f64 = w.turns.iter().map(|t| t.length_m).sum();
+        w.straight_length_m = (self.total_length_m - turns_m).max(0.0);
+        w.total_length_m = turns_m + w.straight_length_m;
+        for t in &mut w.turns {
+            t.weight = t.length_m / w.total_length_m;
         }
         w
     }
@@ -264,6 +274,25 @@ mod tests {
         assert_eq!(w.turns().len(), 2);
         assert!((w.straight_weight() - 0.6).abs() < 1e-15);
         assert_eq!(w.total_length_m(), 100.0);
+    }
+
+    #[test]
+    fn a_redrawn_radius_keeps_its_turn() {
+        // 30 m at 10 m (3 rad) and 10 m at 50 m in a 100 m lap.
+        let w = Weights::from_csv("radius_m,length_m\n10,30\n,60\n50,10\n").unwrap();
+        let v = w.with_radii(&[5.0, 100.0]);
+        let t = v.turns();
+        assert_eq!((t[0].radius_m, t[0].length_m), (5.0, 15.0));
+        assert_eq!((t[1].radius_m, t[1].length_m), (100.0, 20.0));
+        // The lap keeps its length; the straights take up the difference.
+        assert_eq!(v.total_length_m(), 100.0);
+        assert!((v.straight_weight() - 0.65).abs() < 1e-15);
+        let sum: f64 = t.iter().map(|t| t.weight).sum::<f64>() + v.straight_weight();
+        assert!((sum - 1.0).abs() < 1e-15);
+        // Turns that outgrow the lap make it longer, with no straight left.
+        let v = w.with_radii(&[40.0, 50.0]);
+        assert_eq!(v.total_length_m(), 130.0);
+        assert_eq!(v.straight_weight(), 0.0);
     }
 
     #[test]
