@@ -27,8 +27,11 @@
 //!    significantly better than one (a χ² test on the fall in residuals, every vertex
 //!    of the turn counted) is split, and each part may split once more (`split_turn`):
 //!    compound turns of two or three radii, and turns the trace merged across a short
-//!    straight. The radius's standard error comes from the fit's covariance, scaled by
-//!    the larger of the arc's own scatter and the lap's pooled residual noise, plus
+//!    straight. A dense trace's turn is searched on about 24 of its points (each part
+//!    then refitted to all of its own), and only when one circle misses by more than
+//!    the noise allows, and not when clothoid transitions passed their test. The
+//!    radius's standard error comes from the fit's covariance, scaled by the larger of
+//!    the arc's own scatter and the lap's pooled residual noise, plus
 //!    the variance of the choices the trace cannot settle: whether to split (and
 //!    where), whether the turn has transitions — each alternative's radius weighted by
 //!    its plausibility, as in Bayesian model averaging.
@@ -40,8 +43,9 @@
 //!    clothoid → arc → clothoid → straight (symmetric clothoids of length L, the lines
 //!    fixed; [`transition`]); the clothoids are kept when they lower the residual sum of
 //!    squares by more than `ln n` noise variances, and then take precedence over a
-//!    compound split unless two circles fit four times better. Each clothoid becomes a
-//!    [`SegmentKind::Transition`] whose `radius_m` is the radius it reaches.
+//!    compound split unless two circles fit four times better (on a dense trace,
+//!    outright). Each clothoid becomes a [`SegmentKind::Transition`] whose `radius_m`
+//!    is the radius it reaches.
 //!
 //! Hairpins (≥ 170°, near-parallel lines) are not given transitions.
 
@@ -490,15 +494,21 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
         // drew as one chord) fits several circles far better than one. The split is tried
         // on every vertex of the turn, before edge vertices were dropped: those that sat
         // far off the single circle are the ones a second circle explains.
-        let (split, declined_var_m2) =
-            match split_turn(&full_pts, entry, exit, &circle, sigma, SPLIT_DEPTH) {
+        // On a dense trace a clothoid that passed its test is the better model: there
+        // its transitions are measurable, and several circles would only imitate them.
+        let dense_transition = transition_fit.is_some() && full_pts.len() > SPLIT_POINTS;
+        let (split, declined_var_m2) = if dense_transition {
+            (None, 0.0)
+        } else {
+            match split_sampled(&full_pts, entry, exit, &circle, sigma) {
                 (Some(parts), _) => (Some((parts, *range.start())), 0.0),
-                (None, full_declined) => {
-                    let (parts, declined) =
-                        split_turn(&pts, entry, exit, &circle, sigma, SPLIT_DEPTH);
+                (None, full_declined) if pts.len() < full_pts.len() => {
+                    let (parts, declined) = split_sampled(&pts, entry, exit, &circle, sigma);
                     (parts.map(|p| (p, lo_idx)), declined.max(full_declined))
                 }
-            };
+                (None, full_declined) => (None, full_declined),
+            }
+        };
         let split = split.filter(|(parts, _)| {
             // Unless clothoid transitions explain the turn nearly as well.
             let rss: f64 = parts.iter().map(|p| p.rss()).sum();
@@ -730,6 +740,60 @@ impl Part {
 /// How many times a part may be split again: a turn becomes at most 2^depth circles.
 const SPLIT_DEPTH: usize = 2;
 
+/// Points of a turn the split is searched on: a dense trace's turn of hundreds of points
+/// is thinned to about this many (the split's position and need show at that spacing).
+const SPLIT_POINTS: usize = 24;
+
+/// [`split_turn`] on at most about [`SPLIT_POINTS`] of the turn's points, each part then
+/// refitted to all of its own points.
+fn split_sampled(
+    pts: &[[f64; 2]],
+    entry: Option<Line>,
+    exit: Option<Line>,
+    one: &circle::Circle,
+    sigma: f64,
+) -> (Option<Vec<Part>>, f64) {
+    let stride = pts.len().div_ceil(SPLIT_POINTS).max(1);
+    if stride == 1 {
+        return split_turn(pts, entry, exit, one, sigma, SPLIT_DEPTH);
+    }
+    // A dense turn that one circle fits as well as noise allows (χ² within three
+    // standard deviations of its degrees of freedom) has nothing for a split to explain.
+    let dof = (pts.len() - 3) as f64;
+    if circle_rss(pts, one) / (sigma * sigma) <= dof + 3.0 * (2.0 * dof).sqrt() {
+        return (None, 0.0);
+    }
+    let sample: Vec<[f64; 2]> = pts.iter().step_by(stride).copied().collect();
+    let (parts, declined) = split_turn(&sample, entry, exit, one, sigma, SPLIT_DEPTH);
+    let Some(parts) = parts else {
+        return (None, declined);
+    };
+    let last = parts.len() - 1;
+    let starts: Vec<usize> = parts.iter().map(|p| p.start * stride).collect();
+    let refitted = parts
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let end = if i == last { pts.len() } else { starts[i + 1] };
+            let own = &pts[starts[i]..end];
+            let lines: Vec<Line> = [(i == 0).then_some(entry), (i == last).then_some(exit)]
+                .into_iter()
+                .flatten()
+                .flatten()
+                .collect();
+            let circle =
+                fit_circle(own, &lines, (p.circle.centre, p.circle.radius_m)).unwrap_or(p.circle);
+            Part {
+                start: starts[i],
+                count: own.len(),
+                circle,
+                ..*p
+            }
+        })
+        .collect();
+    (Some(refitted), declined)
+}
+
 /// Residual sum of squares of points about a circle.
 fn circle_rss(pts: &[[f64; 2]], c: &circle::Circle) -> f64 {
     pts.iter()
@@ -773,8 +837,9 @@ fn split_turn(
         let rss = circle_rss(&pts[..q], &c1) + circle_rss(&pts[q..], &c2);
         Some((rss, q, c1, c2))
     };
-    // At most 16 split points on a coarse grid, then every point around the best one:
-    // a dense trace's turn of hundreds of points stays linear in its length.
+    // At most 16 split points on a coarse grid, then a ternary search between the best
+    // one's neighbours: a dense trace's turn of hundreds of points stays linear in its
+    // length.
     let step = ((n - 5) / 16).max(1);
     let mut tried: Vec<(f64, usize, circle::Circle, circle::Circle)> =
         (3..=n - 3).step_by(step).filter_map(try_split).collect();
@@ -783,8 +848,30 @@ fn split_turn(
     };
     if step > 1 {
         if let Some(q0) = best_of(&tried).map(|b| b.1) {
-            let around = q0.saturating_sub(step).max(3)..=(q0 + step).min(n - 3);
-            tried.extend(around.filter(|q| q != &q0).filter_map(try_split));
+            let (mut lo, mut hi) = (q0.saturating_sub(step).max(3), (q0 + step).min(n - 3));
+            let at = |q: usize, tried: &mut Vec<_>| {
+                if let Some(t) = tried.iter().find(|t: &&(f64, usize, _, _)| t.1 == q) {
+                    return t.0;
+                }
+                match try_split(q) {
+                    Some(t) => {
+                        tried.push(t);
+                        t.0
+                    }
+                    None => f64::INFINITY,
+                }
+            };
+            while hi - lo > 2 {
+                let (m1, m2) = (lo + (hi - lo) / 3, hi - (hi - lo) / 3);
+                if at(m1, &mut tried) <= at(m2, &mut tried) {
+                    hi = m2;
+                } else {
+                    lo = m1;
+                }
+            }
+            for q in lo..=hi {
+                at(q, &mut tried);
+            }
         }
     }
     let Some((rss, q, c1, c2)) = best_of(&tried) else {
