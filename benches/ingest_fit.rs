@@ -21,7 +21,7 @@ fn trace_bytes(n: usize) -> Vec<u8> {
     to_geojson(&dense_trace(&pieces, n, 0.1, &mut rng)).into_bytes()
 }
 
-#[divan::bench(args = [10_000, 100_000, 1_000_000], sample_count = 5, sample_size = 1)]
+#[divan::bench(args = [10_000, 100_000, 1_000_000], sample_count = 20, sample_size = 1)]
 fn ingest_fit_weights(bencher: divan::Bencher, n: usize) {
     let bytes = trace_bytes(n);
     bencher.counter(ItemsCount::new(n)).bench(|| {

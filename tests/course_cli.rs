@@ -442,8 +442,8 @@ fn venue_add_copies_refuses_to_overwrite_and_writes_nothing_on_bad_input() {
 fn synthetic_accuracy_holds_its_measured_floor() {
     // The figures `fit-accuracy` prints, on a small fixed sample: a regression guard on
     // the numbers reported for issue #3, not the goals (which are not all met).
-    // Measured on this sample (session 3): recall 96.3 %, median radius error 5.3 %,
-    // 95 % intervals holding the radius 85.9 % of the time, mileage error 7.9 %.
+    // Measured on this sample (session 3): recall 95.8 %, median radius error 5.5 %,
+    // 95 % intervals holding the radius 85.2 % of the time, mileage error 7.9 %.
     let a = ackertrack::synthetic::accuracy(20, 0.5, 1);
     assert!(a.recall >= 0.93, "{a:?}");
     assert!(a.radius_err.0 <= 0.065, "{a:?}");

@@ -8,11 +8,11 @@
 //!    edges (`working_noise`).
 //! 2. **Turns.** At every vertex, the heading change. Windows of up to 13 vertices whose
 //!    total change exceeds `k` noise deviations of their two end edges (and which do not
-//!    span a straight drawn as one long chord) seed turns; runs
-//!    of seeds of one sign grow over neighbours that turn alike, bridge a vertex or two
-//!    that noise flipped (even when they formed a short opposite run that undoes less
-//!    than half the turn), and never chain or bridge across a straight drawn as one long chord; a
-//!    sign change starts a new turn, so chicanes split (`find_runs`). Turns whose total
+//!    span a straight drawn as one long chord) seed turns; runs of seeds of one sign grow
+//!    over neighbours that turn alike, bridge a vertex or two that noise flipped (even
+//!    when they formed a short opposite run that undoes less than half the turn), and
+//!    never chain or bridge across a straight drawn as one long chord; a sign change
+//!    starts a new turn, so chicanes split (`find_runs`). Turns whose total
 //!    heading change is below `min_turn_deg` stay in the straights. A closed lap is cut
 //!    in the middle of its longest edge, so a turn across the start/finish line stays
 //!    one turn.
@@ -27,7 +27,7 @@
 //!    significantly better than one (a χ² test on the fall in residuals, every vertex
 //!    of the turn counted) is split, and each part may split once more (`split_turn`):
 //!    compound turns of two or three radii, and turns the trace merged across a short
-//!    straight. A dense trace's turn is searched on about 24 of its points (each part
+//!    straight. A dense trace's turn is searched on about 16 of its points (each part
 //!    then refitted to all of its own), and only when one circle misses by more than
 //!    the noise allows, and not when clothoid transitions passed their test. The
 //!    radius's standard error comes from the fit's covariance, scaled by the larger of
@@ -493,9 +493,9 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
         // A compound turn (two or more radii, or turns merged across a straight the trace
         // drew as one chord) fits several circles far better than one. The split is tried
         // on every vertex of the turn, before edge vertices were dropped: those that sat
-        // far off the single circle are the ones a second circle explains.
-        // On a dense trace a clothoid that passed its test is the better model: there
-        // its transitions are measurable, and several circles would only imitate them.
+        // far off the single circle are the ones a second circle explains. On a dense
+        // trace a clothoid that passed its test is the better model: there its
+        // transitions are measurable, and several circles would only imitate them.
         let dense_transition = transition_fit.is_some() && full_pts.len() > SPLIT_POINTS;
         let (split, declined_var_m2) = if dense_transition {
             (None, 0.0)
@@ -742,7 +742,7 @@ const SPLIT_DEPTH: usize = 2;
 
 /// Points of a turn the split is searched on: a dense trace's turn of hundreds of points
 /// is thinned to about this many (the split's position and need show at that spacing).
-const SPLIT_POINTS: usize = 24;
+const SPLIT_POINTS: usize = 16;
 
 /// [`split_turn`] on at most about [`SPLIT_POINTS`] of the turn's points, each part then
 /// refitted to all of its own points.
@@ -831,50 +831,17 @@ fn split_turn(
         let start = taubin(p).filter(|g| g.1 < 1e5)?;
         fit_circle(p, &lines, start)
     };
-    // Every split point tried: (rss, q, first circle, second circle).
+    // The turn split before point `q`: (rss, q, first circle, second circle).
     let try_split = |q: usize| {
         let (c1, c2) = (fit_part(&pts[..q], entry)?, fit_part(&pts[q..], exit)?);
         let rss = circle_rss(&pts[..q], &c1) + circle_rss(&pts[q..], &c2);
         Some((rss, q, c1, c2))
     };
-    // At most 16 split points on a coarse grid, then a ternary search between the best
-    // one's neighbours: a dense trace's turn of hundreds of points stays linear in its
-    // length.
-    let step = ((n - 5) / 16).max(1);
-    let mut tried: Vec<(f64, usize, circle::Circle, circle::Circle)> =
-        (3..=n - 3).step_by(step).filter_map(try_split).collect();
-    let best_of = |tried: &[(f64, usize, circle::Circle, circle::Circle)]| {
-        tried.iter().copied().min_by(|a, b| a.0.total_cmp(&b.0))
-    };
-    if step > 1 {
-        if let Some(q0) = best_of(&tried).map(|b| b.1) {
-            let (mut lo, mut hi) = (q0.saturating_sub(step).max(3), (q0 + step).min(n - 3));
-            let at = |q: usize, tried: &mut Vec<_>| {
-                if let Some(t) = tried.iter().find(|t: &&(f64, usize, _, _)| t.1 == q) {
-                    return t.0;
-                }
-                match try_split(q) {
-                    Some(t) => {
-                        tried.push(t);
-                        t.0
-                    }
-                    None => f64::INFINITY,
-                }
-            };
-            while hi - lo > 2 {
-                let (m1, m2) = (lo + (hi - lo) / 3, hi - (hi - lo) / 3);
-                if at(m1, &mut tried) <= at(m2, &mut tried) {
-                    hi = m2;
-                } else {
-                    lo = m1;
-                }
-            }
-            for q in lo..=hi {
-                at(q, &mut tried);
-            }
-        }
-    }
-    let Some((rss, q, c1, c2)) = best_of(&tried) else {
+    // Every split point (the caller, `split_sampled`, keeps a turn to about
+    // `SPLIT_POINTS` points).
+    let tried: Vec<(f64, usize, circle::Circle, circle::Circle)> =
+        (3..=n - 3).filter_map(try_split).collect();
+    let Some((rss, q, c1, c2)) = tried.iter().copied().min_by(|a, b| a.0.total_cmp(&b.0)) else {
         return (None, 0.0);
     };
     // Where the turn changes radius is uncertain too: each part's radius varies over the
