@@ -14,19 +14,12 @@ use ackertrack::synthetic::{random_pieces, to_geojson, trace};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+#[path = "../tests/common/mod.rs"]
+mod common;
+use common::{data_with_vehicles, psu_toml, root, scratch};
+
 fn main() {
     divan::main();
-}
-
-fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("ackertrack-bench-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
 }
 
 fn run(cache: &Path, extra: &[&str]) {
@@ -55,11 +48,7 @@ fn warm_rerun_bundled(bencher: divan::Bencher) {
 /// 500 synthetic venues, two vehicles and a batch pipeline over all of them.
 fn batch_fixture() -> (PathBuf, PathBuf, PathBuf) {
     let base = scratch("batch");
-    let (tracks, data, pipes) = (
-        base.join("tracks"),
-        base.join("data"),
-        base.join("pipelines"),
-    );
+    let (tracks, pipes) = (base.join("tracks"), base.join("pipelines"));
     let mut rng = Rng::new(2026);
     for i in 0..500 {
         let dir = tracks.join(format!("venue-{i:03}"));
@@ -74,20 +63,12 @@ fn batch_fixture() -> (PathBuf, PathBuf, PathBuf) {
         )
         .unwrap();
     }
-    std::fs::create_dir_all(data.join("vehicles")).unwrap();
-    std::fs::create_dir_all(data.join("tires")).unwrap();
-    std::fs::copy(
-        root().join("data/tires/michelin-45-75r16.toml"),
-        data.join("tires/michelin-45-75r16.toml"),
-    )
-    .unwrap();
-    let psu = std::fs::read_to_string(root().join("data/vehicles/psu-2010.toml")).unwrap();
-    std::fs::write(data.join("vehicles/psu-2010.toml"), &psu).unwrap();
+    let psu = psu_toml();
     let wide = psu
         .replace("name = \"Penn State 2010\"", "name = \"Wide variant\"")
         .replace("track_m = 0.6255", "track_m = 0.70")
         .replace("wheelbase_m = 1.6", "wheelbase_m = 1.5");
-    std::fs::write(data.join("vehicles/wide.toml"), wide).unwrap();
+    let data = data_with_vehicles("batch-data", &[("psu-2010", psu), ("wide", wide)]);
     std::fs::create_dir_all(&pipes).unwrap();
     std::fs::write(
         pipes.join("batch.toml"),

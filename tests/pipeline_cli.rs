@@ -1,6 +1,6 @@
 //! `run`, `cache`, `explain`: the pipelines and their cache, on scratch cache folders.
 
-use crate::common::{f, root, scratch};
+use crate::common::{data_with_vehicles, f, psu_toml, root, scratch};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
@@ -498,21 +498,14 @@ fn every_figure_renders_for_every_bundled_venue_and_the_page_links_only_real_fil
 #[test]
 fn a_vehicle_with_a_current_linkage_shows_it_in_the_summary_and_the_figures() {
     let cache = scratch("current");
-    let data = scratch("current-data");
-    std::fs::create_dir_all(data.join("vehicles")).unwrap();
-    std::fs::create_dir_all(data.join("tires")).unwrap();
-    std::fs::copy(
-        root().join("data/tires/michelin-45-75r16.toml"),
-        data.join("tires/michelin-45-75r16.toml"),
-    )
-    .unwrap();
-    let psu = std::fs::read_to_string(root().join("data/vehicles/psu-2010.toml")).unwrap();
-    std::fs::write(
-        data.join("vehicles/with-current.toml"),
-        psu.replace("Penn State 2010", "With current")
-            + "\n[current_linkage]\nr3_m = 0.50\naa_deg = 14.0\n",
-    )
-    .unwrap();
+    let data = data_with_vehicles(
+        "current-data",
+        &[(
+            "with-current",
+            psu_toml().replace("Penn State 2010", "With current")
+                + "\n[current_linkage]\nr3_m = 0.50\naa_deg = 14.0\n",
+        )],
+    );
     let pipes = one_pipeline(
         "current",
         "p",

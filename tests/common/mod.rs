@@ -17,6 +17,28 @@ pub fn scratch(name: &str) -> PathBuf {
     dir
 }
 
+/// A fresh `data/` folder holding the bundled tire and the given vehicles, each a file
+/// stem and the TOML text to write under `vehicles/`.
+pub fn data_with_vehicles(name: &str, vehicles: &[(&str, String)]) -> PathBuf {
+    let data = scratch(name);
+    std::fs::create_dir_all(data.join("vehicles")).expect("vehicles dir");
+    std::fs::create_dir_all(data.join("tires")).expect("tires dir");
+    std::fs::copy(
+        root().join("data/tires/michelin-45-75r16.toml"),
+        data.join("tires/michelin-45-75r16.toml"),
+    )
+    .expect("tire copied");
+    for (stem, toml) in vehicles {
+        std::fs::write(data.join(format!("vehicles/{stem}.toml")), toml).expect("vehicle");
+    }
+    data
+}
+
+/// The bundled Penn State 2010 vehicle's TOML text.
+pub fn psu_toml() -> String {
+    std::fs::read_to_string(root().join("data/vehicles/psu-2010.toml")).expect("bundled vehicle")
+}
+
 /// Runs the binary from the project root.
 pub fn run(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_ackertrack"))
