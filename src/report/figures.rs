@@ -14,6 +14,31 @@ const TITLE: u32 = 26;
 const LABEL: u32 = 20;
 const TICK: u32 = 16;
 
+/// The smallest and largest of some numbers (infinities when there are none).
+fn extent(v: impl Iterator<Item = f64>) -> (f64, f64) {
+    v.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+        (lo.min(x), hi.max(x))
+    })
+}
+
+/// A chart's legend: tick-sized labels on white at `opacity`, framed in black.
+fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    c: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+    opacity: f64,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    c.configure_series_labels()
+        .position(position)
+        .label_font((FONT, TICK))
+        .background_style(WHITE.mix(opacity))
+        .border_style(BLACK)
+        .draw()?;
+    Ok(())
+}
+
 fn viridis(v: f64, lo: f64, hi: f64) -> RGBColor {
     let h = if hi > lo {
         ((v - lo) / (hi - lo)).clamp(0.0, 1.0)
@@ -172,12 +197,7 @@ where
         (bx, by + 0.025 * (y1 - y0)),
         (FONT, TICK).into_font().color(&BLACK),
     )))?;
-    c.configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .label_font((FONT, TICK))
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()?;
+    legend(&mut c, SeriesLabelPosition::UpperLeft, 0.8)?;
     colorbar(&bar, 10.0, 250.0, true, "arc radius (m)", radius_color)?;
     Ok(())
 }
@@ -310,12 +330,7 @@ where
         .label(format!("four-bar: {}", s.label))
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
     }
-    c.configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font((FONT, TICK))
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()?;
+    legend(&mut c, SeriesLabelPosition::UpperRight, 0.8)?;
     Ok(())
 }
 
@@ -483,11 +498,7 @@ where
         .label("valley: best AA per R3")
         .legend(|(x, y)| Circle::new((x + 8, y), 3, WHITE.filled()));
         if let Some((slope, icpt)) = g.valley_fit {
-            let xs = g.valley.iter().map(|p| p.0);
-            let (va, vb) = (
-                xs.clone().fold(f64::INFINITY, f64::min),
-                xs.fold(f64::NEG_INFINITY, f64::max),
-            );
+            let (va, vb) = extent(g.valley.iter().map(|p| p.0));
             c.draw_series(LineSeries::new(
                 [va, vb].map(|x| (x, icpt + slope * x)),
                 BLACK.stroke_width(2),
@@ -496,12 +507,7 @@ where
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
         }
     }
-    c.configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font((FONT, TICK))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()?;
+    legend(&mut c, SeriesLabelPosition::UpperRight, 0.85)?;
     colorbar(&bar, lo, hi, log, &g.unit, |v| viridis(tr(v), tlo, thi))?;
     Ok(())
 }
@@ -515,16 +521,8 @@ where
     if g.valley.is_empty() {
         return Ok(());
     }
-    let xs = g.valley.iter().map(|p| p.0);
-    let ys = g.valley.iter().map(|p| p.1);
-    let (x0, x1) = (
-        xs.clone().fold(f64::INFINITY, f64::min),
-        xs.fold(f64::NEG_INFINITY, f64::max),
-    );
-    let (y0, y1) = (
-        ys.clone().fold(f64::INFINITY, f64::min),
-        ys.fold(f64::NEG_INFINITY, f64::max),
-    );
+    let (x0, x1) = extent(g.valley.iter().map(|p| p.0));
+    let (y0, y1) = extent(g.valley.iter().map(|p| p.1));
     let pad = |a: f64, b: f64| 0.05 * (b - a).max(1e-3);
     let mut c = ChartBuilder::on(root)
         .caption(
@@ -555,12 +553,7 @@ where
         .label(format!("AA = {icpt:.2}° + {slope:.2}°/m · R3"))
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
     }
-    c.configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .label_font((FONT, TICK))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()?;
+    legend(&mut c, SeriesLabelPosition::UpperLeft, 0.85)?;
     Ok(())
 }
 
@@ -589,11 +582,7 @@ where
             continue;
         }
         let (xa, xb) = (pts[0].0, pts[pts.len() - 1].0);
-        let ys = pts.iter().map(|p| p.1);
-        let (ya, yb) = (
-            ys.clone().fold(f64::INFINITY, f64::min),
-            ys.fold(f64::NEG_INFINITY, f64::max),
-        );
+        let (ya, yb) = extent(pts.iter().map(|p| p.1));
         let pad = (yb - ya).max(1e-6) * 0.1;
         let mut c = ChartBuilder::on(area)
             .caption(title, (FONT, 22))
