@@ -456,13 +456,13 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
                 let at = |q| w.project(q, lo_edge, hi_edge);
                 let [p0, p1, p2, p3] = best.points;
                 let (a0, a3) = (at(p0), at(p3));
-                let p_transition =
-                    1.0 / (1.0 + (-0.5 * (gain - TRANSITION_GAIN * n.ln().max(1.0))).exp());
+                let threshold = TRANSITION_GAIN * n.ln().max(1.0);
+                let p_transition = plausibility(gain, threshold);
                 let disagreement = (best.radius_m - circle.radius_m).powi(2);
                 if best.transition_m > 0.0 {
                     model_var_m2 = p_transition * disagreement;
                 }
-                if best.transition_m > 0.0 && gain > TRANSITION_GAIN * n.ln().max(1.0) && a0 < a3 {
+                if best.transition_m > 0.0 && gain > threshold && a0 < a3 {
                     let curv = bend.radius_curvature(best.radius_m, best.transition_m);
                     let (a1, a2) = (at(p1).clamp(a0, a3), at(p2).clamp(a0, a3));
                     let dof_n = (near.len()).saturating_sub(2).max(1);
@@ -863,7 +863,7 @@ fn split_turn(
     if !(ratio > 1.3 || misfit) {
         return (None, 0.0);
     }
-    let p = 1.0 / (1.0 + (-0.5 * (gain - COMPOUND_CHI2)).exp());
+    let p = plausibility(gain, COMPOUND_CHI2);
     let disagreement = |c: &circle::Circle| (c.radius_m - one.radius_m).powi(2);
     if gain <= COMPOUND_CHI2 {
         return (None, p * 0.5 * (disagreement(&c1) + disagreement(&c2)));
@@ -1248,6 +1248,13 @@ const TRANSITION_GAIN: f64 = 1.0;
 /// freedom (the second circle's centre and radius and the split point, less the
 /// tangency the first circle gives up), so noise alone splits one turn in a thousand.
 const COMPOUND_CHI2: f64 = 18.47;
+
+/// How plausible the richer of two models is when it lowers the residual sum of squares
+/// by `gain` noise variances and a test keeps it above `threshold`: a logistic in half
+/// the margin, as BIC weights `exp(−BIC/2)` compare.
+fn plausibility(gain: f64, threshold: f64) -> f64 {
+    1.0 / (1.0 + (-0.5 * (gain - threshold)).exp())
+}
 
 fn fit_circle(pts: &[[f64; 2]], lines: &[Line], guess: ([f64; 2], f64)) -> Option<circle::Circle> {
     let c = geometric(pts, lines, guess)?;
