@@ -381,7 +381,9 @@ impl Course {
 
 /// Euclidean distance between two points, metres.
 pub fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
-    (a[0] - b[0]).hypot(a[1] - b[1])
+    // Not `hypot`: its overflow guard costs several times a square root, and course
+    // coordinates are metres.
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
 }
 
 /// The point of the segment `a`–`b` nearest to `q`, and how far along it lies (0 to 1).

@@ -8,6 +8,8 @@
 //! between the circle and the line, which is what lets an arc with two or three traced
 //! vertices borrow precision from the long straights beside it.
 
+use crate::course::dist;
+
 /// A line `n·x = d` with unit normal `n` pointing to the side the circle's centre is on.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Line {
@@ -104,7 +106,7 @@ pub fn geometric(points: &[[f64; 2]], lines: &[Line], start: ([f64; 2], f64)) ->
     let cost = |p: &[f64; 3]| -> f64 {
         points
             .iter()
-            .map(|q| ((q[0] - p[0]).hypot(q[1] - p[1]) - p[2]).powi(2))
+            .map(|q| (dist(*q, [p[0], p[1]]) - p[2]).powi(2))
             .chain(
                 lines
                     .iter()
@@ -128,7 +130,7 @@ pub fn geometric(points: &[[f64; 2]], lines: &[Line], start: ([f64; 2], f64)) ->
         };
         for q in points {
             let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
-            let d = dx.hypot(dy).max(1e-12);
+            let d = (dx * dx + dy * dy).sqrt().max(1e-12);
             add([-dx / d, -dy / d, -1.0], d - p[2]);
         }
         for l in lines {
@@ -174,7 +176,7 @@ pub fn geometric(points: &[[f64; 2]], lines: &[Line], start: ([f64; 2], f64)) ->
     } else {
         (points
             .iter()
-            .map(|q| ((q[0] - p[0]).hypot(q[1] - p[1]) - p[2]).powi(2))
+            .map(|q| (dist(*q, [p[0], p[1]]) - p[2]).powi(2))
             .sum::<f64>()
             / points.len() as f64)
             .sqrt()
@@ -201,17 +203,14 @@ fn invert3(a: [[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
     let mut inv = [[0.0; 3]; 3];
     for (i, row) in inv.iter_mut().enumerate() {
         for (j, v) in row.iter_mut().enumerate() {
-            // Cofactor of a[j][i].
-            let (r0, r1) = (
-                [0, 1, 2]
-                    .into_iter()
-                    .filter(|&k| k != j)
-                    .collect::<Vec<_>>(),
-                [0, 1, 2]
-                    .into_iter()
-                    .filter(|&k| k != i)
-                    .collect::<Vec<_>>(),
-            );
+            // Cofactor of a[j][i]: the minor of the rows other than j and the columns
+            // other than i.
+            let others = |k: usize| match k {
+                0 => [1, 2],
+                1 => [0, 2],
+                _ => [0, 1],
+            };
+            let (r0, r1) = (others(j), others(i));
             let minor = a[r0[0]][r1[0]] * a[r0[1]][r1[1]] - a[r0[0]][r1[1]] * a[r0[1]][r1[0]];
             let sign = if (i + j) % 2 == 0 { 1.0 } else { -1.0 };
             *v = sign * minor / det;

@@ -6,10 +6,9 @@
 //! The curve is built by integrating its curvature from a point on the entry line and
 //! sliding it along that line until it ends on the exit line. Points are scored by their
 //! distance to the curve (sampled finely, straights extended), and (R, L) found by a
-//! golden-section search on R for each L of a grid, refined around the best.
+//! Brent search on R for each L of a grid, refined around the best.
 
 use super::circle::Line;
-use crate::course::dist;
 
 /// A fitted transition curve.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -63,27 +62,37 @@ fn build(
     let (mut p, mut h) = (start, h0);
     let mut keys = [[0.0; 2]; 4];
     keys[0] = p;
-    pts.push(p);
+    // The first slot becomes the far point of the entry straight below.
+    pts.extend([p, p]);
     let k = sign / radius_m;
-    // Entry clothoid: curvature k·u/L.
+    // Steps of length ds, each along the heading at its middle. With the curvature
+    // changing linearly over a step, from k0 to k1, that heading is h + ds/2 · (3k0 + k1)/4
+    // and the heading gains ds · (k0 + k1)/2. Along a clothoid or an arc those middle
+    // headings change by amounts that themselves change by a constant, so each step's
+    // direction is the last one's rotated, and the rotation is itself rotated: three
+    // sines and cosines per piece instead of one per step.
+    let mut run =
+        |p: &mut [f64; 2], first_mid: f64, first_turn: f64, turn_change: f64, n: usize, ds: f64| {
+            let (mut dir_s, mut dir_c) = first_mid.sin_cos();
+            let (mut rot_s, mut rot_c) = first_turn.sin_cos();
+            let (q_s, q_c) = turn_change.sin_cos();
+            for _ in 0..n {
+                *p = [p[0] + ds * dir_c, p[1] + ds * dir_s];
+                pts.push(*p);
+                (dir_c, dir_s) = (dir_c * rot_c - dir_s * rot_s, dir_s * rot_c + dir_c * rot_s);
+                (rot_c, rot_s) = (rot_c * q_c - rot_s * q_s, rot_s * q_c + rot_c * q_s);
+            }
+        };
+    // Each clothoid in `steps` steps: the curvature k·i/steps at the i-th step's start
+    // (entry) or k·(steps − i)/steps (exit). With n = steps and a = k·ds/n, the entry's
+    // middle headings are h + a(i²/2 + i/2 + 1/8), the exit's
+    // h + a(n·i − i²/2 − i/2 + n/2 − 1/8).
     let steps = 10;
-    // One step of length ds with the curvature going linearly from k0 to k1: along the
-    // heading at the step's middle (h + ds/2 · (3k0 + k1)/4).
-    let step = |p: &mut [f64; 2], h: &mut f64, ds: f64, k0: f64, k1: f64| {
-        let hm = *h + 0.5 * ds * 0.25 * (3.0 * k0 + k1);
-        *p = [p[0] + ds * hm.cos(), p[1] + ds * hm.sin()];
-        *h += 0.5 * (k0 + k1) * ds;
-    };
     if transition_m > 0.0 {
         let ds = transition_m / steps as f64;
-        for i in 0..steps {
-            let (k0, k1) = (
-                k * i as f64 / steps as f64,
-                k * (i + 1) as f64 / steps as f64,
-            );
-            step(&mut p, &mut h, ds, k0, k1);
-            pts.push(p);
-        }
+        let a = k * ds / steps as f64;
+        run(&mut p, h + a / 8.0, a, a, steps, ds);
+        h += 0.5 * k * transition_m;
     }
     keys[1] = p;
     let centre = [
@@ -92,21 +101,21 @@ fn build(
     ];
     let arc_steps = ((arc_turn.to_degrees() / 4.0).ceil() as usize).max(4);
     let ds = radius_m * arc_turn / arc_steps as f64;
-    for _ in 0..arc_steps {
-        step(&mut p, &mut h, ds, k, k);
-        pts.push(p);
-    }
+    run(&mut p, h + 0.5 * k * ds, k * ds, 0.0, arc_steps, ds);
+    h += k * ds * arc_steps as f64;
     keys[2] = p;
     if transition_m > 0.0 {
         let ds = transition_m / steps as f64;
-        for i in 0..steps {
-            let (k0, k1) = (
-                k * (steps - i) as f64 / steps as f64,
-                k * (steps - i - 1) as f64 / steps as f64,
-            );
-            step(&mut p, &mut h, ds, k0, k1);
-            pts.push(p);
-        }
+        let a = k * ds / steps as f64;
+        let n = steps as f64;
+        run(
+            &mut p,
+            h + a * (4.0 * n - 1.0) / 8.0,
+            a * (n - 1.0),
+            -a,
+            steps,
+            ds,
+        );
     }
     keys[3] = p;
     // Slide along the entry line so that the end lies on the exit line.
@@ -116,23 +125,24 @@ fn build(
     }
     let s = (exit.d - (exit.n[0] * p[0] + exit.n[1] * p[1])) / denom;
     let shift = |q: [f64; 2]| [q[0] + s * u_in[0], q[1] + s * u_in[1]];
-    let mut pts: Vec<[f64; 2]> = pts.into_iter().map(shift).collect();
+    for q in &mut pts[1..] {
+        *q = shift(*q);
+    }
     let keys = keys.map(shift);
     let centre = shift(centre);
     // The straights on either side.
     let u_out = along(exit, sign);
-    let first = pts[0];
+    let first = pts[1];
+    pts[0] = [first[0] - 2000.0 * u_in[0], first[1] - 2000.0 * u_in[1]];
     let last = *pts.last().expect("non-empty");
-    pts.insert(
-        0,
-        [first[0] - 2000.0 * u_in[0], first[1] - 2000.0 * u_in[1]],
-    );
     pts.push([last[0] + 2000.0 * u_out[0], last[1] + 2000.0 * u_out[1]]);
     Some((pts, keys, centre))
 }
 
-fn seg_dist(q: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
-    dist(q, crate::course::nearest_on_segment(q, a, b).0)
+/// Squared distance from `q` to the segment `a`–`b`.
+fn seg_dist2(q: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let p = crate::course::nearest_on_segment(q, a, b).0;
+    (q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2)
 }
 
 /// Σ squared distances from `points` to the polyline `curve`, both in driving order: each
@@ -143,9 +153,9 @@ fn rss(points: &[[f64; 2]], curve: &[[f64; 2]]) -> f64 {
     let mut j = 0;
     let mut total = 0.0;
     for &q in points {
-        let mut best = seg_dist(q, curve[j], curve[j + 1]);
+        let mut best = seg_dist2(q, curve[j], curve[j + 1]);
         while j + 2 < curve.len() {
-            let d = seg_dist(q, curve[j + 1], curve[j + 2]);
+            let d = seg_dist2(q, curve[j + 1], curve[j + 2]);
             if d <= best {
                 best = d;
                 j += 1;
@@ -153,7 +163,7 @@ fn rss(points: &[[f64; 2]], curve: &[[f64; 2]]) -> f64 {
                 break;
             }
         }
-        total += best * best;
+        total += best;
     }
     total
 }
@@ -201,7 +211,7 @@ impl Bend<'_> {
     /// The curve of transition length `l` fitted best over R near `r0`.
     fn best_radius(&self, r0: f64, l: f64) -> Option<TransitionCurve> {
         let score = |r: f64| self.rss(r, l).unwrap_or(f64::INFINITY);
-        let (r, _) = crate::linkage::golden(score, 0.5 * r0, 2.0 * r0, 1e-3 * r0);
+        let (r, _) = crate::linkage::brent(score, 0.5 * r0, 2.0 * r0, 1e-3 * r0);
         let (_, points4, centre) = self.curve(r, l)?;
         let f = score(r);
         f.is_finite().then_some(TransitionCurve {
@@ -236,25 +246,17 @@ impl Bend<'_> {
                 }
             }
         }
-        // Refine L around the best grid value.
+        // Refine L around the best grid value (Brent, to the bracket that six ternary
+        // steps would leave).
         if best.transition_m > 0.0 {
-            let (mut a, mut b) = (
+            let (a, b) = (
                 (best.transition_m - l_max / 8.0).max(0.0),
                 (best.transition_m + l_max / 8.0).min(l_max),
             );
-            for _ in 0..6 {
-                let (m1, m2) = (a + (b - a) / 3.0, b - (b - a) / 3.0);
-                let f = |l| {
-                    self.best_radius(best.radius_m, l)
-                        .map_or(f64::INFINITY, |c| c.rss)
-                };
-                if f(m1) <= f(m2) {
-                    b = m2;
-                } else {
-                    a = m1;
-                }
-            }
-            if let Some(c) = self.best_radius(best.radius_m, 0.5 * (a + b)) {
+            let r = best.radius_m;
+            let f = |l| self.best_radius(r, l).map_or(f64::INFINITY, |c| c.rss);
+            let (l, _) = crate::linkage::brent(f, a, b, (2.0f64 / 3.0).powi(6) * (b - a));
+            if let Some(c) = self.best_radius(r, l) {
                 if c.rss < best.rss {
                     best = c;
                 }

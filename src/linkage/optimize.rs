@@ -296,9 +296,115 @@ pub(crate) fn golden(f: impl Fn(f64) -> f64, mut a: f64, mut b: f64, tol: f64) -
         .expect("three candidates")
 }
 
+/// Brent's minimisation of `f` on `[a, b]`: parabolic steps through the three best
+/// points where they behave, golden-section steps where not, until the bracket is
+/// narrower than `tol`. On a smooth minimum it needs about a third of the evaluations
+/// of [`golden`]; it does not try the ends, so a minimum on the boundary is found to
+/// within `tol` of it. A value that is not finite (no model there) only forces golden
+/// steps.
+pub(crate) fn brent(f: impl Fn(f64) -> f64, mut a: f64, mut b: f64, tol: f64) -> (f64, f64) {
+    const CGOLD: f64 = 0.381_966_011_250_105_1;
+    let tol1 = 0.25 * tol;
+    let mut x = a + CGOLD * (b - a);
+    let (mut w, mut v) = (x, x);
+    let mut fx = f(x);
+    let (mut fw, mut fv) = (fx, fx);
+    let (mut d, mut e) = (0.0f64, 0.0f64);
+    for _ in 0..100 {
+        let m = 0.5 * (a + b);
+        if (x - m).abs() <= 2.0 * tol1 - 0.5 * (b - a) {
+            break;
+        }
+        let mut parabolic = false;
+        if e.abs() > tol1 {
+            // The parabola through (v, fv), (w, fw), (x, fx): its vertex is x + p/q.
+            let r = (x - w) * (fx - fv);
+            let q0 = (x - v) * (fx - fw);
+            let mut p = (x - v) * q0 - (x - w) * r;
+            let mut q = 2.0 * (q0 - r);
+            if q > 0.0 {
+                p = -p;
+            } else {
+                q = -q;
+            }
+            let last = e;
+            e = d;
+            // Taken only if it falls inside the bracket and moves less than half the step
+            // before last (else the parabola is not converging).
+            if p.abs() < (0.5 * q * last).abs() && p > q * (a - x) && p < q * (b - x) {
+                d = p / q;
+                let u = x + d;
+                if u - a < 2.0 * tol1 || b - u < 2.0 * tol1 {
+                    d = tol1.copysign(m - x);
+                }
+                parabolic = true;
+            }
+        }
+        if !parabolic {
+            e = if x >= m { a - x } else { b - x };
+            d = CGOLD * e;
+        }
+        let u = if d.abs() >= tol1 {
+            x + d
+        } else {
+            x + tol1.copysign(d)
+        };
+        let fu = f(u);
+        if fu <= fx {
+            if u >= x {
+                a = x;
+            } else {
+                b = x;
+            }
+            (v, fv, w, fw, x, fx) = (w, fw, x, fx, u, fu);
+        } else {
+            if u < x {
+                a = u;
+            } else {
+                b = u;
+            }
+            if fu <= fw || w == x {
+                (v, fv, w, fw) = (w, fw, u, fu);
+            } else if fu <= fv || v == x || v == w {
+                (v, fv) = (u, fu);
+            }
+        }
+    }
+    (x, fx)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn brent_finds_smooth_and_boundary_minima_in_few_evaluations() {
+        use std::cell::Cell;
+        let calls = Cell::new(0);
+        let f = |x: f64| {
+            calls.set(calls.get() + 1);
+            (x - 0.3).powi(2) + 0.1 * (x - 0.3).powi(4)
+        };
+        let (x, _) = brent(f, 0.0, 1.0, 1e-6);
+        assert!((x - 0.3).abs() < 1e-6, "{x}");
+        assert!(calls.get() < 20, "{} evaluations", calls.get());
+        let (x, _) = brent(|x| x, 0.2, 1.0, 1e-6);
+        assert!((x - 0.2).abs() < 1e-6, "{x}");
+        // Values that cannot be computed push it back to golden steps.
+        let (x, _) = brent(
+            |x| {
+                if x < 0.5 {
+                    f64::INFINITY
+                } else {
+                    (x - 0.7).abs()
+                }
+            },
+            0.0,
+            1.0,
+            1e-6,
+        );
+        assert!((x - 0.7).abs() < 1e-5, "{x}");
+    }
 
     #[test]
     fn golden_finds_interior_and_boundary_minima() {
