@@ -442,11 +442,14 @@ fn venue_add_copies_refuses_to_overwrite_and_writes_nothing_on_bad_input() {
 fn synthetic_accuracy_holds_its_measured_floor() {
     // The figures `fit-accuracy` prints, on a small fixed sample: a regression guard on
     // the numbers reported for issue #3, not the goals (which are not all met).
-    // Measured on this sample (session 3): recall 95.8 %, median radius error 5.5 %,
-    // 95 % intervals holding the radius 85.2 % of the time, mileage error 7.9 %.
+    // Measured on this sample (session 4): recall 95.8 %, median radius error 5.5 %,
+    // 95 % intervals holding the radius 96.2 % of the time (85.2 % before the refits'
+    // spread joined the standard error), mileage error 7.9 %, mileage intervals holding
+    // the true loss on 18 of 20 courses.
     let a = ackertrack::synthetic::accuracy(20, 0.5, 1);
     assert!(a.recall >= 0.93, "{a:?}");
     assert!(a.radius_err.0 <= 0.065, "{a:?}");
-    assert!(a.se_coverage >= 0.80, "{a:?}");
+    assert!(a.se_coverage >= 0.92, "{a:?}");
     assert!(a.mileage_err_median <= 0.10, "{a:?}");
+    assert!(a.mileage_interval_coverage >= 0.85, "{a:?}");
 }

@@ -34,7 +34,11 @@
 //!    the arc's own scatter and the lap's pooled residual noise, plus
 //!    the variance of the choices the trace cannot settle: whether to split (and
 //!    where), whether the turn has transitions — each alternative's radius weighted by
-//!    its plausibility, as in Bayesian model averaging.
+//!    its plausibility, as in Bayesian model averaging. On a hand trace the standard
+//!    error is then raised to the spread of the radius over refits of the trace with
+//!    fresh noise, where that is larger ([`bootstrap`]): which vertices an arc gets,
+//!    and whether its turn splits, hang on a vertex or two there, and the analytic
+//!    error holds them fixed.
 //! 5. **Extents.** An arc runs between its tangent points on the neighbouring lines (or
 //!    the middle of the edge to a neighbouring arc); straights fill the rest, so the
 //!    segments' lengths add up to the course length exactly.
@@ -49,6 +53,7 @@
 //!
 //! Hairpins (≥ 170°, near-parallel lines) are not given transitions.
 
+pub mod bootstrap;
 pub mod circle;
 pub mod transition;
 
@@ -65,6 +70,9 @@ pub struct FitOptions {
     pub min_turn_deg: f64,
     /// A vertex turns when its heading change exceeds this many noise deviations.
     pub threshold_sigmas: f64,
+    /// Refits of a hand trace with fresh noise behind each radius's standard error
+    /// ([`bootstrap`]); below 2, the standard error is the analytic one alone.
+    pub bootstrap_replicates: usize,
 }
 
 impl Default for FitOptions {
@@ -73,6 +81,7 @@ impl Default for FitOptions {
             noise_m: 1.0,
             min_turn_deg: 10.0,
             threshold_sigmas: 3.0,
+            bootstrap_replicates: bootstrap::REPLICATES,
         }
     }
 }
@@ -219,12 +228,12 @@ fn wrap(a: f64) -> f64 {
 /// spacing, so a robust spread of those distances (MAD, scaled for Gaussian noise and
 /// for the chord's own noise, `√1.5`) estimates σ. Such a trace is thinned to 5 m edges,
 /// long enough for a 250 m bend to turn measurably from vertex to vertex.
-fn working_noise(pts: &[[f64; 2]], user_sigma: f64) -> (f64, f64) {
+fn working_noise(pts: &[[f64; 2]], user_sigma: f64) -> (f64, f64, bool) {
     let mut edges: Vec<f64> = pts.windows(2).map(|p| dist(p[0], p[1])).collect();
     edges.sort_by(f64::total_cmp);
     let median_edge = edges[edges.len() / 2];
     if median_edge >= 4.0 * user_sigma || pts.len() < 20 {
-        return (user_sigma, (10.0 * user_sigma).min(8.0));
+        return (user_sigma, (10.0 * user_sigma).min(8.0), false);
     }
     let mut dev: Vec<f64> = pts
         .windows(3)
@@ -239,7 +248,7 @@ fn working_noise(pts: &[[f64; 2]], user_sigma: f64) -> (f64, f64) {
     let mut abs: Vec<f64> = dev.iter().map(|d| (d - med).abs()).collect();
     abs.sort_by(f64::total_cmp);
     let sigma = (1.4826 * abs[abs.len() / 2] / 1.5f64.sqrt()).clamp(0.005, user_sigma);
-    (sigma, 5.0f64.max(2.0 * sigma))
+    (sigma, 5.0f64.max(2.0 * sigma), true)
 }
 
 /// Indices of a thinned polyline: vertices kept so that no kept edge is shorter than
@@ -265,9 +274,45 @@ struct Run {
 }
 
 /// Fits straights and arcs to a course.
+///
+/// On a hand trace each arc's standard error is the larger of the fit's own (analytic)
+/// one and the spread of its radius over [`FitOptions::bootstrap_replicates`] refits of
+/// the trace with fresh noise of the lap's pooled size ([`bootstrap`]): the analytic
+/// error holds the segmentation fixed, and on a hand trace it hangs on a vertex or two.
+/// The replicates' noise is seeded from the course, so a fit is reproducible. A dense
+/// trace keeps the analytic error (its turns have many vertices each).
 pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
+    let (mut fitted, dense) = fit_once(course, options);
+    if dense || options.bootstrap_replicates < 2 {
+        return fitted;
+    }
+    let seed = course
+        .points
+        .iter()
+        .fold(course.points.len() as u64, |h, p| {
+            (h.rotate_left(5) ^ p[0].to_bits() ^ p[1].to_bits().rotate_left(32))
+                .wrapping_mul(0x100_0000_01B3)
+        });
+    let sd = bootstrap::radius_sd(
+        course,
+        &fitted,
+        options,
+        fitted.noise_m,
+        options.bootstrap_replicates,
+        seed,
+    );
+    for (seg, sd) in fitted.segments.iter_mut().zip(sd) {
+        if let Some(sd) = sd {
+            seg.radius_se_m = Some(seg.radius_se_m.map_or(sd, |se| se.max(sd)));
+        }
+    }
+    fitted
+}
+
+/// One fit, and whether the trace was taken as dense.
+fn fit_once(course: &Course, options: &FitOptions) -> (FittedCourse, bool) {
     let w = Work::new(course);
-    let (sigma, min_edge) = working_noise(&w.pts, options.noise_m.max(1e-3));
+    let (sigma, min_edge, dense) = working_noise(&w.pts, options.noise_m.max(1e-3));
     let keep = thin(&w.pts, min_edge);
     let kp = |i: usize| w.pts[keep[i]];
     let m = keep.len();
@@ -712,12 +757,13 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
     for (i, s) in segments.iter_mut().enumerate() {
         s.index = i;
     }
-    FittedCourse {
+    let fitted = FittedCourse {
         length_m: w.length_m,
         closed: w.closed,
         segments,
         noise_m: pooled,
-    }
+    };
+    (fitted, dense)
 }
 
 /// One circle of a turn split in parts: its points are `start..start + count` of the

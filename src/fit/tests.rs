@@ -206,3 +206,75 @@ fn plain_turns_stay_whole_and_their_intervals_hold_the_radius() {
         "{covered} of {arcs} intervals hold 40 m"
     );
 }
+
+#[test]
+fn the_bootstrap_spread_matches_the_analytic_error_where_the_segmentation_is_stable() {
+    use crate::synthetic::{trace, Piece};
+    // Four 40 m corners of 90° between 200 m straights: every corner is found whole, so
+    // the refits' spread and the fit's own error estimate the same thing (the refits
+    // also catch the odd refit that splits the corner, which widens some spreads).
+    let mut pieces = Vec::new();
+    for _ in 0..4 {
+        pieces.push(Piece::Straight(200.0));
+        pieces.push(Piece::Arc(40.0, PI / 2.0));
+    }
+    let options = FitOptions {
+        noise_m: 0.5,
+        ..FitOptions::default()
+    };
+    let mut ratios = Vec::new();
+    for seed in 1..=6 {
+        let syn = trace(pieces.clone(), 0.5, &mut crate::rng::Rng::new(seed));
+        let c = course(syn.trace_xy, true);
+        let (once, dense) = fit_once(&c, &options);
+        assert!(!dense);
+        let sd = bootstrap::radius_sd(&c, &once, &options, once.noise_m, 64, seed);
+        for (s, sd) in once.segments.iter().zip(sd) {
+            if let (Some(se), Some(sd)) = (s.radius_se_m, sd) {
+                ratios.push(sd / se);
+            }
+        }
+    }
+    assert_eq!(ratios.len(), 24, "every corner matched in its refits");
+    ratios.sort_by(f64::total_cmp);
+    let median = ratios[ratios.len() / 2];
+    eprintln!("bootstrap / analytic: {ratios:?}");
+    assert!((0.7..1.4).contains(&median), "median ratio {median}");
+}
+
+#[test]
+fn a_fit_is_reproducible_and_its_errors_never_fall_below_the_analytic_ones() {
+    use crate::synthetic::{random_pieces, trace};
+    let mut rng = crate::rng::Rng::new(21);
+    let syn = trace(random_pieces(&mut rng), 1.0, &mut rng);
+    let c = course(syn.trace_xy, true);
+    let options = FitOptions::default();
+    let a = fit(&c, &options);
+    let ses = |f: &FittedCourse| f.segments.iter().map(|s| s.radius_se_m).collect::<Vec<_>>();
+    assert_eq!(
+        ses(&a),
+        ses(&fit(&c, &options)),
+        "the refits' noise is seeded by the course"
+    );
+    let analytic = fit(
+        &c,
+        &FitOptions {
+            bootstrap_replicates: 0,
+            ..options
+        },
+    );
+    let (mut arcs, mut raised) = (0, 0);
+    for (s, t) in a.segments.iter().zip(&analytic.segments) {
+        assert_eq!(
+            s.radius_m, t.radius_m,
+            "the bootstrap leaves the radii alone"
+        );
+        if let (Some(se), Some(own)) = (s.radius_se_m, t.radius_se_m) {
+            assert!(se >= own, "{s:?}");
+            arcs += 1;
+            raised += usize::from(se > own);
+        }
+    }
+    eprintln!("{raised} of {arcs} standard errors raised");
+    assert!(arcs >= 5 && raised >= 1);
+}

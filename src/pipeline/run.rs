@@ -68,7 +68,7 @@ fn par_map<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> 
 /// Stage versions: bump one when its code changes what it computes.
 pub const STAGE_VERSIONS: [(&str, u32); 8] = [
     ("ingest", 1),
-    ("fit", 6),
+    ("fit", 7),
     ("weights", 2),
     ("optimize", 1),
     ("mileage", 1),
@@ -341,6 +341,7 @@ fn venue_keys(ctx: &Context, p: &Pipeline, name: &str) -> Result<VenueKeys, RunE
         .f64("noise_m", p.fit.noise_m)
         .f64("min_turn_deg", p.fit.min_turn_deg)
         .f64("threshold_sigmas", p.fit.threshold_sigmas)
+        .u64("bootstrap_replicates", p.fit.bootstrap_replicates as u64)
         .input("course", &ingest.key());
     let weights = KeyParts::new("weights", version("weights"))
         .f64s("bins_m", &p.bins_m)

@@ -225,6 +225,7 @@ pub fn load_pipeline(path: &Path, all_venues: &[String]) -> Result<Pipeline, Inp
             f.fit.threshold_sigmas,
             d.threshold_sigmas,
         )?,
+        ..d
     };
     let bins_m = f
         .weights

@@ -1,0 +1,102 @@
+//! Noise-addition bootstrap of a fit: how far each arc's radius moves when the trace is
+//! traced again.
+//!
+//! The analytic standard error of an arc holds its segmentation fixed: which vertices
+//! belong to it, whether its turn was split, where its tangent points are. On a hand
+//! trace those choices hang on a vertex or two, and a different tracing of the same
+//! corner makes them differently. Adding fresh Gaussian noise of the trace's own size to
+//! every vertex and fitting the whole lap again shows that spread directly: for an
+//! estimator that is smooth in the data, `fit(y + e*) − fit(y)` has the distribution
+//! of `fit(truth + e) − fit(truth)`, and where it is not (a segmentation that flips) the
+//! replicates flip with it.
+
+use super::{fit_once, FitOptions, FittedCourse, Segment, SegmentKind};
+use crate::course::Course;
+use crate::rng::Rng;
+use rayon::prelude::*;
+
+/// Replicate fits behind [`radius_sd`] by default: the standard deviation of 32 draws is
+/// within about 13 % of the truth.
+pub const REPLICATES: usize = 32;
+
+/// For each segment of `fitted` (the fit of `course` with `options`), the standard
+/// deviation of its radius over `replicates` refits of the course with Gaussian noise of
+/// `noise_m` added to each coordinate of every vertex; `None` for straights,
+/// transitions and arcs matched in fewer than half the replicates. An arc's replicate is
+/// the arc of the same direction that covers its middle (lap distances scaled to the
+/// replicate's length), else the one of the same direction whose middle is nearest,
+/// within half its length (at least 5 m). Replicate `r` draws its noise from
+/// `Rng::new(seed + r)`, so the result does not depend on the thread count.
+pub fn radius_sd(
+    course: &Course,
+    fitted: &FittedCourse,
+    options: &FitOptions,
+    noise_m: f64,
+    replicates: usize,
+    seed: u64,
+) -> Vec<Option<f64>> {
+    let draws: Vec<Vec<Option<f64>>> = (0..replicates as u64)
+        .into_par_iter()
+        .map(|r| {
+            let mut rng = Rng::new(seed.wrapping_add(r));
+            let mut again = course.clone();
+            for p in &mut again.points {
+                p[0] += noise_m * rng.normal();
+                p[1] += noise_m * rng.normal();
+            }
+            let (refit, _) = fit_once(&again, options);
+            let scale = refit.length_m / fitted.length_m;
+            fitted
+                .segments
+                .iter()
+                .map(|seg| {
+                    let mid = 0.5 * (seg.start_m + seg.end_m) * scale;
+                    (seg.kind == SegmentKind::Arc)
+                        .then(|| matching_radius(&refit, mid, 0.5 * seg.length_m * scale, seg))
+                        .flatten()
+                })
+                .collect()
+        })
+        .collect();
+    (0..fitted.segments.len())
+        .map(|i| {
+            let r: Vec<f64> = draws.iter().filter_map(|d| d[i]).collect();
+            (r.len() * 2 >= replicates && r.len() >= 2).then(|| {
+                let n = r.len() as f64;
+                let mean = r.iter().sum::<f64>() / n;
+                (r.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+            })
+        })
+        .collect()
+}
+
+/// The radius of `refit`'s arc that corresponds to `seg`, whose middle lies at lap
+/// distance `mid` (replicate scale).
+fn matching_radius(refit: &FittedCourse, mid: f64, half_m: f64, seg: &Segment) -> Option<f64> {
+    let lap = refit.length_m;
+    // Lap distance from a to b the short way round (closed laps wrap).
+    let gap = |a: f64, b: f64| {
+        if refit.closed {
+            let d = (a - b).rem_euclid(lap);
+            d.min(lap - d)
+        } else {
+            (a - b).abs()
+        }
+    };
+    let covers = |s: &Segment| {
+        [mid, mid + lap, mid - lap]
+            .iter()
+            .any(|&m| (s.start_m..=s.end_m).contains(&m))
+    };
+    let same = refit
+        .segments
+        .iter()
+        .filter(|s| s.kind == SegmentKind::Arc && s.direction == seg.direction);
+    if let Some(s) = same.clone().find(|s| covers(s)) {
+        return s.radius_m;
+    }
+    same.map(|s| (gap(0.5 * (s.start_m + s.end_m), mid), s))
+        .filter(|(d, _)| *d <= half_m.max(5.0))
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .and_then(|(_, s)| s.radius_m)
+}
