@@ -254,6 +254,36 @@ fn close(mut pieces: Vec<Piece>) -> Option<Vec<Piece>> {
     Some(pieces)
 }
 
+/// The true arcs of a course, and its `(radius or None, length)` distance table with
+/// transitions split finely.
+#[allow(clippy::type_complexity)]
+fn truth(pieces: &[Piece], samples: &[Sample]) -> (Vec<TrueArc>, Vec<(Option<f64>, f64)>) {
+    let mut arcs = Vec::new();
+    let mut true_rows = Vec::new();
+    for (i, piece) in pieces.iter().enumerate() {
+        match *piece {
+            Piece::Straight(l) => true_rows.push((None, l)),
+            Piece::Arc(r, t) => {
+                let own: Vec<&Sample> = samples.iter().filter(|s| s.piece == i).collect();
+                arcs.push(TrueArc {
+                    piece: i,
+                    radius_m: r,
+                    turn_rad: t,
+                    mid: own[own.len() / 2].p,
+                });
+                true_rows.push((Some(r), r * t.abs()));
+            }
+            Piece::Transition(l, a, b) => {
+                for j in 0..16 {
+                    let k = (a + (b - a) * (j as f64 + 0.5) / 16.0).abs();
+                    true_rows.push(((k > 1e-9).then(|| 1.0 / k), l / 16.0));
+                }
+            }
+        }
+    }
+    (arcs, true_rows)
+}
+
 /// Traces `pieces` as a person would, with `noise_m` of noise, at a random place.
 pub fn trace(pieces: Vec<Piece>, noise_m: f64, rng: &mut Rng) -> SyntheticCourse {
     let samples = integrate(&pieces);
@@ -291,29 +321,7 @@ pub fn trace(pieces: Vec<Piece>, noise_m: f64, rng: &mut Rng) -> SyntheticCourse
         .map(|p| projection.inverse(p[0], p[1]))
         .collect();
     lonlat.push(lonlat[0]);
-    let mut arcs = Vec::new();
-    let mut true_rows = Vec::new();
-    for (i, piece) in pieces.iter().enumerate() {
-        match *piece {
-            Piece::Straight(l) => true_rows.push((None, l)),
-            Piece::Arc(r, t) => {
-                let own: Vec<&Sample> = samples.iter().filter(|s| s.piece == i).collect();
-                arcs.push(TrueArc {
-                    piece: i,
-                    radius_m: r,
-                    turn_rad: t,
-                    mid: own[own.len() / 2].p,
-                });
-                true_rows.push((Some(r), r * t.abs()));
-            }
-            Piece::Transition(l, a, b) => {
-                for j in 0..16 {
-                    let k = (a + (b - a) * (j as f64 + 0.5) / 16.0).abs();
-                    true_rows.push(((k > 1e-9).then(|| 1.0 / k), l / 16.0));
-                }
-            }
-        }
-    }
+    let (arcs, true_rows) = truth(&pieces, &samples);
     SyntheticCourse {
         pieces,
         arcs,
@@ -328,14 +336,7 @@ pub fn trace(pieces: Vec<Piece>, noise_m: f64, rng: &mut Rng) -> SyntheticCourse
 /// A dense trace of `n` vertices, one a metre, as a logger would record it: the course
 /// scaled (closure is scale-free) to `n` metres and sampled evenly, with `noise_m` of noise.
 pub fn dense_trace(pieces: &[Piece], n: usize, noise_m: f64, rng: &mut Rng) -> SyntheticCourse {
-    let length: f64 = pieces
-        .iter()
-        .map(|p| match *p {
-            Piece::Straight(l) | Piece::Transition(l, _, _) => l,
-            Piece::Arc(r, t) => r * t.abs(),
-        })
-        .sum();
-    let f = n as f64 / length;
+    let f = n as f64 / course_length(pieces);
     let scaled: Vec<Piece> = pieces
         .iter()
         .map(|p| match *p {
@@ -344,9 +345,26 @@ pub fn dense_trace(pieces: &[Piece], n: usize, noise_m: f64, rng: &mut Rng) -> S
             Piece::Transition(l, a, b) => Piece::Transition(l * f, a / f, b / f),
         })
         .collect();
-    let samples = integrate(&scaled);
-    let every = ((samples.len() as f64 / n as f64).round() as usize).max(1);
-    let picked: Vec<&Sample> = samples.iter().step_by(every).take(n).collect();
+    logged(scaled, 1.0, noise_m, rng)
+}
+
+/// The length of a course's pieces, metres.
+fn course_length(pieces: &[Piece]) -> f64 {
+    pieces
+        .iter()
+        .map(|p| match *p {
+            Piece::Straight(l) | Piece::Transition(l, _, _) => l,
+            Piece::Arc(r, t) => r * t.abs(),
+        })
+        .sum()
+}
+
+/// The course as a logger records it: a vertex every `spacing_m` along it, whatever
+/// the curvature, each with `noise_m` of Gaussian noise, at a random place.
+pub fn logged(pieces: Vec<Piece>, spacing_m: f64, noise_m: f64, rng: &mut Rng) -> SyntheticCourse {
+    let samples = integrate(&pieces);
+    let every = ((spacing_m / STEP_M).round() as usize).max(1);
+    let picked: Vec<&Sample> = samples.iter().step_by(every).collect();
     let trace_xy: Vec<[f64; 2]> = picked
         .iter()
         .map(|s| {
@@ -361,14 +379,15 @@ pub fn dense_trace(pieces: &[Piece], n: usize, noise_m: f64, rng: &mut Rng) -> S
         .iter()
         .map(|p| projection.inverse(p[0], p[1]))
         .collect();
+    let (arcs, true_rows) = truth(&pieces, &samples);
     SyntheticCourse {
         trace_piece: picked.iter().map(|s| s.piece).collect(),
-        pieces: scaled,
-        arcs: Vec::new(),
+        pieces,
+        arcs,
         trace_xy,
         lonlat,
         projection,
-        true_rows: Vec::new(),
+        true_rows,
     }
 }
 
@@ -433,9 +452,26 @@ fn quantile(v: &mut [f64], q: f64) -> f64 {
     v[((v.len() - 1) as f64 * q).round() as usize]
 }
 
+/// How the synthetic courses are traced.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Tracing {
+    /// By hand on a map ([`trace`]).
+    Hand,
+    /// By a logger, a vertex every so many metres ([`logged`]).
+    Logged {
+        /// Distance between vertices, metres.
+        spacing_m: f64,
+    },
+}
+
 /// Generates `courses` synthetic courses at `noise_m`, fits them through the real
 /// ingest (GeoJSON and KML alternately), and scores the result.
 pub fn accuracy(courses: usize, noise_m: f64, seed: u64) -> Accuracy {
+    accuracy_of(courses, noise_m, seed, Tracing::Hand)
+}
+
+/// [`accuracy`] for courses traced as `tracing` says. The fit is told the noise.
+pub fn accuracy_of(courses: usize, noise_m: f64, seed: u64, tracing: Tracing) -> Accuracy {
     let chassis = Chassis::new(0.6255, 1.6).expect("valid chassis");
     let linkage = Linkage::from_tie_rod(0.6255, 0.50, 14f64.to_radians()).expect("valid linkage");
     let energy = Energy {
@@ -449,7 +485,10 @@ pub fn accuracy(courses: usize, noise_m: f64, seed: u64) -> Accuracy {
     let (mut mileage_errs, mut interval_hits) = (Vec::new(), 0usize);
     for k in 0..courses {
         let pieces = random_pieces(&mut rng);
-        let syn = trace(pieces, noise_m, &mut rng);
+        let syn = match tracing {
+            Tracing::Hand => trace(pieces, noise_m, &mut rng),
+            Tracing::Logged { spacing_m } => logged(pieces, spacing_m, noise_m, &mut rng),
+        };
         let (text, format) = if k % 2 == 0 {
             (to_geojson(&syn), TraceFormat::GeoJson)
         } else {

@@ -1,7 +1,7 @@
 //! `fit-accuracy`: the fitter against synthetic courses, one row per noise level.
 
 use super::format::Render;
-use ackertrack::synthetic::{accuracy, Accuracy};
+use ackertrack::synthetic::{accuracy_of, Accuracy, Tracing};
 use anyhow::{bail, Result};
 use serde::Serialize;
 
@@ -97,15 +97,25 @@ impl Render for AccuracyOut {
     }
 }
 
-pub fn run(courses: usize, seed: u64, noise_m: &[f64]) -> Result<AccuracyOut> {
+pub fn run(
+    courses: usize,
+    seed: u64,
+    noise_m: &[f64],
+    logged_spacing_m: Option<f64>,
+) -> Result<AccuracyOut> {
     if courses == 0 || noise_m.iter().any(|n| n.is_nan() || *n <= 0.0) {
         bail!("--courses must be at least 1 and every --noise-m positive");
     }
+    let tracing = match logged_spacing_m {
+        None => Tracing::Hand,
+        Some(s) if s.is_finite() && s >= 0.25 => Tracing::Logged { spacing_m: s },
+        Some(s) => bail!("--logged-spacing-m must be at least 0.25 m, not {s}"),
+    };
     Ok(AccuracyOut {
         seed,
         rows: noise_m
             .iter()
-            .map(|&n| accuracy(courses, n, seed).into())
+            .map(|&n| accuracy_of(courses, n, seed, tracing).into())
             .collect(),
     })
 }

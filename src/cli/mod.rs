@@ -263,6 +263,10 @@ struct AccuracyArgs {
     /// Noise levels, metres.
     #[arg(long, value_delimiter = ',', default_value = "0.5,1,2")]
     noise_m: Vec<f64>,
+    /// Trace the courses as a logger does, a vertex every this many metres, instead of
+    /// by hand.
+    #[arg(long)]
+    logged_spacing_m: Option<f64>,
 }
 
 #[derive(Args, Debug)]
@@ -455,7 +459,7 @@ pub fn run(cli: Cli) -> Result<()> {
             text
         }
         Command::FitAccuracy(a) => render(
-            &super::cli::accuracy::run(a.courses, a.seed, &a.noise_m)?,
+            &super::cli::accuracy::run(a.courses, a.seed, &a.noise_m, a.logged_spacing_m)?,
             cli.format,
         )?,
     };
