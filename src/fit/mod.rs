@@ -3,9 +3,13 @@
 //!
 //! 1. **Working polyline.** A hand trace is thinned for finding turns to edges of ten
 //!    times its noise (at most 8 m), where one vertex's heading change stops being mostly
-//!    noise; arcs are still fitted to every vertex. A dense trace — points a metre or so apart — estimates its own noise from
-//!    the scatter of its vertices about their neighbours' chords and is thinned to 5 m
-//!    edges (`working_noise`).
+//!    noise; arcs are still fitted to every vertex. A dense trace — points closer than
+//!    four noise deviations, or spaced as evenly as a logger spaces them — estimates its
+//!    own noise from the scatter of its vertices about their neighbours' chords and is
+//!    thinned to 5 m edges (`working_noise`). An evenly spaced (logged) one is then
+//!    simplified as a person traces a map: Ramer–Douglas–Peucker to four noise
+//!    deviations, so its straights keep only their ends and its curves a vertex every
+//!    √(8Rε) (`simplify`).
 //! 2. **Turns.** At every vertex, the heading change. Windows of up to 13 vertices whose
 //!    total change exceeds `k` noise deviations of their two end edges (and which do not
 //!    span a straight drawn as one long chord) seed turns; runs of seeds of one sign grow
@@ -216,24 +220,30 @@ fn wrap(a: f64) -> f64 {
     (a + PI).rem_euclid(2.0 * PI) - PI
 }
 
-/// The noise to judge turns by, and the edge length to thin to.
+/// The noise to judge turns by, the vertices to find turns on, and whether the trace
+/// is dense or logged.
 ///
 /// A hand trace (edges much longer than its noise) is taken at the user's noise and
 /// thinned to edges of ten times that (at most 8 m) for finding turns: between closer
 /// vertices the heading change is mostly noise (at 0.5 m of noise and 3 m edges, ±15°),
 /// and such runs split one tight turn into several. The circles are still fitted
 /// to every vertex. A dense trace — a logger's or a survey's points a metre or
-/// so apart — says more about its own noise than the user can: each vertex's distance
+/// so apart, or a logger's at any steady spacing — says more about its own noise than the user can: each vertex's distance
 /// from the chord of its neighbours is noise plus a sagitta that is tiny at such
 /// spacing, so a robust spread of those distances (MAD, scaled for Gaussian noise and
 /// for the chord's own noise, `√1.5`) estimates σ. Such a trace is thinned to 5 m edges,
 /// long enough for a 250 m bend to turn measurably from vertex to vertex.
-fn working_noise(pts: &[[f64; 2]], user_sigma: f64) -> (f64, f64, bool) {
+fn working_noise(pts: &[[f64; 2]], user_sigma: f64) -> Working {
     let mut edges: Vec<f64> = pts.windows(2).map(|p| dist(p[0], p[1])).collect();
     edges.sort_by(f64::total_cmp);
     let median_edge = edges[edges.len() / 2];
-    if median_edge >= 4.0 * user_sigma || pts.len() < 20 {
-        return (user_sigma, (10.0 * user_sigma).min(8.0), false);
+    if (median_edge >= 4.0 * user_sigma && !evenly_spaced(&edges)) || pts.len() < 20 {
+        return Working {
+            sigma: user_sigma,
+            keep: thin(pts, (10.0 * user_sigma).min(8.0)),
+            dense: false,
+            logged: false,
+        };
     }
     let mut dev: Vec<f64> = pts
         .windows(3)
@@ -248,7 +258,41 @@ fn working_noise(pts: &[[f64; 2]], user_sigma: f64) -> (f64, f64, bool) {
     let mut abs: Vec<f64> = dev.iter().map(|d| (d - med).abs()).collect();
     abs.sort_by(f64::total_cmp);
     let sigma = (1.4826 * abs[abs.len() / 2] / 1.5f64.sqrt()).clamp(0.005, user_sigma);
-    (sigma, 5.0f64.max(2.0 * sigma), true)
+    let min_edge_m = 5.0f64.max(2.0 * sigma);
+    // Whether it was logged shows at the thinned spacing: noise of the order of the
+    // spacing makes a logger's raw edges as uneven as a hand trace's.
+    let keep = thin(pts, min_edge_m);
+    let mut thinned: Vec<f64> = keep
+        .windows(2)
+        .map(|k| dist(pts[k[0]], pts[k[1]]))
+        .collect();
+    thinned.sort_by(f64::total_cmp);
+    Working {
+        sigma,
+        keep,
+        dense: true,
+        logged: evenly_spaced(&thinned),
+    }
+}
+
+/// Whether sorted edge lengths are as even as a logger's: its vertices come at a steady
+/// spacing, a hand trace's are metres apart in the turns and hundreds on the straights
+/// (the F1 traces: the 90th percentile edge is 4–19 times the 10th).
+fn evenly_spaced(sorted_edges: &[f64]) -> bool {
+    let n = sorted_edges.len();
+    n >= 10 && sorted_edges[n * 9 / 10] < 3.0 * sorted_edges[n / 10]
+}
+
+/// How [`working_noise`] takes a trace.
+struct Working {
+    /// The noise to judge turns by, metres.
+    sigma: f64,
+    /// The vertices kept for finding turns ([`thin`]).
+    keep: Vec<usize>,
+    /// Points closer than four noise deviations, or evenly spaced.
+    dense: bool,
+    /// Evenly spaced, as a logger spaces them.
+    logged: bool,
 }
 
 /// Indices of a thinned polyline: vertices kept so that no kept edge is shorter than
@@ -262,6 +306,43 @@ fn thin(pts: &[[f64; 2]], min_edge_m: f64) -> Vec<usize> {
     }
     keep.push(pts.len() - 1);
     keep
+}
+
+/// A logged trace keeps a vertex for finding turns where it lies this many noise
+/// deviations off the chord ([`simplify`]): one vertex of a straight in 16 000 scatters
+/// that far from the line, so a straight keeps its ends and a handful of its noise's
+/// extremes (a chord between two of those sits off the line). At 3 deviations (one in
+/// 370) the synthetic logged traces (`fit-accuracy --logged-spacing-m`) had 3–5 times
+/// the phantom turns; at 5, a tenth fewer turns were found at 1 m of noise.
+const DENSE_SIMPLIFY_SIGMAS: f64 = 4.0;
+
+/// Indices of the Ramer–Douglas–Peucker simplification of `pts` to `eps_m`: the ends,
+/// and recursively the vertex farthest from the chord of each stretch while it lies
+/// more than `eps_m` off it.
+fn simplify(pts: &[[f64; 2]], eps_m: f64) -> Vec<usize> {
+    let n = pts.len();
+    let mut keep = vec![false; n];
+    keep[0] = true;
+    keep[n - 1] = true;
+    let mut stack = vec![(0, n - 1)];
+    while let Some((i, j)) = stack.pop() {
+        if j <= i + 1 {
+            continue;
+        }
+        let (far, d) = (i + 1..j)
+            .map(|k| {
+                let (p, _) = crate::course::nearest_on_segment(pts[k], pts[i], pts[j]);
+                (k, dist(p, pts[k]))
+            })
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .expect("a vertex between");
+        if d > eps_m {
+            keep[far] = true;
+            stack.push((i, far));
+            stack.push((far, j));
+        }
+    }
+    (0..n).filter(|&k| keep[k]).collect()
 }
 
 /// A turn found on the working polyline: kept-vertex positions `first..=last`.
@@ -312,8 +393,27 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
 /// One fit, and whether the trace was taken as dense.
 fn fit_once(course: &Course, options: &FitOptions) -> (FittedCourse, bool) {
     let w = Work::new(course);
-    let (sigma, min_edge, dense) = working_noise(&w.pts, options.noise_m.max(1e-3));
-    let keep = thin(&w.pts, min_edge);
+    let Working {
+        sigma,
+        keep,
+        dense,
+        logged,
+    } = working_noise(&w.pts, options.noise_m.max(1e-3));
+    // A logged trace's straights would keep a vertex every few metres, each a chance for
+    // noise to pass the turn test: simplify it as a person traces a map, keeping a vertex
+    // only where the line leaves the chord by more than DENSE_SIMPLIFY_SIGMAS noise
+    // deviations (a curve of radius R keeps one every √(8Rε) metres). A hand trace
+    // keeps its own vertices: its turns' vertices are a few metres apart, and
+    // simplifying them lost a turn in sixteen.
+    let keep = if logged {
+        let thinned: Vec<[f64; 2]> = keep.iter().map(|&i| w.pts[i]).collect();
+        simplify(&thinned, DENSE_SIMPLIFY_SIGMAS * sigma)
+            .into_iter()
+            .map(|i| keep[i])
+            .collect()
+    } else {
+        keep
+    };
     let kp = |i: usize| w.pts[keep[i]];
     let m = keep.len();
     // Heading changes at kept interior vertices.

@@ -278,3 +278,31 @@ fn a_fit_is_reproducible_and_its_errors_never_fall_below_the_analytic_ones() {
     eprintln!("{raised} of {arcs} standard errors raised");
     assert!(arcs >= 5 && raised >= 1);
 }
+
+#[test]
+fn simplify_keeps_a_straights_ends_and_a_curves_shape() {
+    let mut rng = crate::rng::Rng::new(4);
+    // 200 m of straight at 0.1 m of noise, then a quarter circle of 30 m, a vertex a metre.
+    let mut pts: Vec<[f64; 2]> = (0..=200).map(|i| [i as f64, 0.1 * rng.normal()]).collect();
+    let n_arc = (30.0 * PI / 2.0) as usize;
+    for i in 1..=n_arc {
+        let a = i as f64 / 30.0;
+        pts.push([200.0 + 30.0 * a.sin(), 30.0 - 30.0 * a.cos()]);
+    }
+    let keep = simplify(&pts, 0.4);
+    // Not just its two ends: the kept vertices are the noise's extremes, and a chord
+    // between two of them sits a few deviations off the line, so a few more come out
+    // past ε from it. Still a handful out of 201.
+    let on_straight = keep.iter().filter(|&&k| k <= 200).count();
+    assert!(on_straight <= 10, "{keep:?}");
+    // The curve: a vertex every √(8Rε) ≈ 9.8 m or closer, so 47 m of arc keeps at least 4.
+    let on_curve = keep.iter().filter(|&&k| k > 200).count();
+    assert!((4..=12).contains(&on_curve), "{keep:?}");
+    // Every dropped vertex lies within ε of its kept neighbours' chord.
+    for w in keep.windows(2) {
+        for k in w[0] + 1..w[1] {
+            let (p, _) = crate::course::nearest_on_segment(pts[k], pts[w[0]], pts[w[1]]);
+            assert!(dist(p, pts[k]) <= 0.4 + 1e-12);
+        }
+    }
+}
