@@ -312,8 +312,8 @@ fn thin(pts: &[[f64; 2]], min_edge_m: f64) -> Vec<usize> {
 /// deviations off the chord ([`simplify`]): one vertex of a straight in 16 000 scatters
 /// that far from the line, so a straight keeps its ends and a handful of its noise's
 /// extremes (a chord between two of those sits off the line). At 3 deviations (one in
-/// 370) the synthetic logged traces (`fit-accuracy --logged-spacing-m`) had 3–5 times
-/// the phantom turns; at 5, a tenth fewer turns were found at 1 m of noise.
+/// 370) the synthetic logged traces (`fit-accuracy --logged-spacing-m`) had 4–6 times
+/// the phantom turns; at 5, 7–12 points fewer turns were found at 1 m of noise.
 const DENSE_SIMPLIFY_SIGMAS: f64 = 4.0;
 
 /// Indices of the Ramer–Douglas–Peucker simplification of `pts` to `eps_m`: the ends,
