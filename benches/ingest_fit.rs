@@ -1,6 +1,8 @@
 //! Ingest + fit + weights of a dense GeoJSON trace (a logger's vertex every metre), from
 //! the file's bytes to the turn weights. Goal: under 20 ms for 10 000 vertices, and time
-//! growing linearly with the vertex count up to 1 000 000.
+//! growing linearly with the vertex count up to 1 000 000. At 4 000 vertices the fit
+//! still refits the trace 32 times for its standard errors (`BOOTSTRAP_MAX_VERTICES`),
+//! which the larger traces skip: that size shows what the refits cost.
 //!
 //! Run with `cargo bench --bench ingest_fit`.
 
@@ -21,7 +23,7 @@ fn trace_bytes(n: usize) -> Vec<u8> {
     to_geojson(&dense_trace(&pieces, n, 0.1, &mut rng)).into_bytes()
 }
 
-#[divan::bench(args = [10_000, 100_000, 1_000_000], sample_count = 20, sample_size = 1)]
+#[divan::bench(args = [4_000, 10_000, 100_000, 1_000_000], sample_count = 20, sample_size = 1)]
 fn ingest_fit_weights(bencher: divan::Bencher, n: usize) {
     let bytes = trace_bytes(n);
     bencher.counter(ItemsCount::new(n)).bench(|| {

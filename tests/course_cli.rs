@@ -458,13 +458,16 @@ fn synthetic_accuracy_holds_its_measured_floor() {
 fn logged_traces_hold_their_measured_floor() {
     // A logger's trace: a vertex every metre, 0.1 m of noise (`fit-accuracy
     // --logged-spacing-m 1 --noise-m 0.1 --courses 10 --seed 1`). Measured (session 4):
-    // recall 92.8 %, no phantom turns, median radius error 0.54 %, mileage error 7.0 %.
-    // Before logged traces were simplified like a hand trace, these courses drew about
-    // a dozen phantom turns each and a mileage error of about 200 %.
+    // recall 92.8 %, no phantom turns, median radius error 0.54 %, mileage error 7.0 %,
+    // 95 % intervals holding the radius 93.5 % of the time (74 % before such traces were
+    // refitted for their standard errors). Before logged traces were simplified like a
+    // hand trace, these courses drew about a dozen phantom turns each and a mileage error
+    // of about 200 %.
     use ackertrack::synthetic::{accuracy_of, Tracing};
     let a = accuracy_of(10, 0.1, 1, Tracing::Logged { spacing_m: 1.0 });
     assert!(a.recall >= 0.9, "{a:?}");
     assert!(a.phantoms <= 1, "{a:?}");
     assert!(a.radius_err.0 <= 0.01, "{a:?}");
     assert!(a.mileage_err_median <= 0.09, "{a:?}");
+    assert!(a.se_coverage >= 0.90, "{a:?}");
 }

@@ -38,11 +38,11 @@
 //!    the arc's own scatter and the lap's pooled residual noise, plus
 //!    the variance of the choices the trace cannot settle: whether to split (and
 //!    where), whether the turn has transitions — each alternative's radius weighted by
-//!    its plausibility, as in Bayesian model averaging. On a hand trace the standard
-//!    error is then raised to the spread of the radius over refits of the trace with
-//!    fresh noise, where that is larger ([`bootstrap`]): which vertices an arc gets,
-//!    and whether its turn splits, hang on a vertex or two there, and the analytic
-//!    error holds them fixed.
+//!    its plausibility, as in Bayesian model averaging. The standard error is then
+//!    raised to the spread of the radius over refits of the trace with fresh noise,
+//!    where that is larger ([`bootstrap`]): which vertices an arc gets, and whether its
+//!    turn splits, hang on a vertex or two, and the analytic error holds them fixed
+//!    (traces of more than [`BOOTSTRAP_MAX_VERTICES`] are not refitted).
 //! 5. **Extents.** An arc runs between its tangent points on the neighbouring lines (or
 //!    the middle of the edge to a neighbouring arc); straights fill the rest, so the
 //!    segments' lengths add up to the course length exactly.
@@ -354,17 +354,25 @@ struct Run {
     turn: f64,
 }
 
+/// Traces with more vertices than this keep the analytic standard error: 32 refits of a
+/// 10 000-vertex trace take about 0.2 s, against the 20 ms the whole ingest → fit →
+/// weights chain is given for it. On logged synthetic laps (a vertex every 1 or 5 m) the
+/// analytic error alone held the true radius 75–88 % of the time, and with the refits
+/// 96–100 %.
+pub const BOOTSTRAP_MAX_VERTICES: usize = 5000;
+
 /// Fits straights and arcs to a course.
 ///
-/// On a hand trace each arc's standard error is the larger of the fit's own (analytic)
-/// one and the spread of its radius over [`FitOptions::bootstrap_replicates`] refits of
-/// the trace with fresh noise of the lap's pooled size ([`bootstrap`]): the analytic
-/// error holds the segmentation fixed, and on a hand trace it hangs on a vertex or two.
-/// The replicates' noise is seeded from the course, so a fit is reproducible. A dense
-/// trace keeps the analytic error (its turns have many vertices each).
+/// Each arc's standard error is the larger of the fit's own (analytic) one and the
+/// spread of its radius over [`FitOptions::bootstrap_replicates`] refits of the trace
+/// with fresh noise of the lap's pooled size ([`bootstrap`]): the analytic error holds
+/// the segmentation fixed, and which vertices an arc gets, and whether its turn splits,
+/// hang on a vertex or two. The replicates' noise is seeded from the course, so a fit is
+/// reproducible. A trace of more than [`BOOTSTRAP_MAX_VERTICES`] keeps the analytic
+/// error.
 pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
-    let (mut fitted, dense) = fit_once(course, options);
-    if dense || options.bootstrap_replicates < 2 {
+    let (mut fitted, _) = fit_once(course, options);
+    if course.points.len() > BOOTSTRAP_MAX_VERTICES || options.bootstrap_replicates < 2 {
         return fitted;
     }
     let seed = course
