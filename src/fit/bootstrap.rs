@@ -44,7 +44,7 @@ pub fn radius_sd(
                 p[0] += noise_m * rng.normal();
                 p[1] += noise_m * rng.normal();
             }
-            let (refit, _) = fit_once(&again, options);
+            let refit = fit_once(&again, options);
             let scale = refit.length_m / fitted.length_m;
             fitted
                 .segments

@@ -8,8 +8,8 @@
 //!    own noise from the scatter of its vertices about their neighbours' chords and is
 //!    thinned to 5 m edges (`working_noise`). An evenly spaced (logged) one is then
 //!    simplified as a person traces a map: Ramer–Douglas–Peucker to four noise
-//!    deviations, so its straights keep only their ends and its curves a vertex every
-//!    √(8Rε) (`simplify`).
+//!    deviations, so its straights keep a handful of vertices and its curves one every
+//!    √(8Rε) metres or so (`simplify`).
 //! 2. **Turns.** At every vertex, the heading change. Windows of up to 13 vertices whose
 //!    total change exceeds `k` noise deviations of their two end edges (and which do not
 //!    span a straight drawn as one long chord) seed turns; runs of seeds of one sign grow
@@ -74,7 +74,7 @@ pub struct FitOptions {
     pub min_turn_deg: f64,
     /// A vertex turns when its heading change exceeds this many noise deviations.
     pub threshold_sigmas: f64,
-    /// Refits of a hand trace with fresh noise behind each radius's standard error
+    /// Refits of the trace with fresh noise behind each radius's standard error
     /// ([`bootstrap`]); below 2, the standard error is the analytic one alone.
     pub bootstrap_replicates: usize,
 }
@@ -221,15 +221,15 @@ fn wrap(a: f64) -> f64 {
 }
 
 /// The noise to judge turns by, the vertices to find turns on, and whether the trace
-/// is dense or logged.
+/// was logged.
 ///
 /// A hand trace (edges much longer than its noise) is taken at the user's noise and
 /// thinned to edges of ten times that (at most 8 m) for finding turns: between closer
 /// vertices the heading change is mostly noise (at 0.5 m of noise and 3 m edges, ±15°),
 /// and such runs split one tight turn into several. The circles are still fitted
-/// to every vertex. A dense trace — a logger's or a survey's points a metre or
-/// so apart, or a logger's at any steady spacing — says more about its own noise than the user can: each vertex's distance
-/// from the chord of its neighbours is noise plus a sagitta that is tiny at such
+/// to every vertex. A dense trace — a logger's or a survey's points a metre or so
+/// apart, or a logger's at any steady spacing — says more about its own noise than the
+/// user can: each vertex's distance from the chord of its neighbours is noise plus a sagitta that is tiny at such
 /// spacing, so a robust spread of those distances (MAD, scaled for Gaussian noise and
 /// for the chord's own noise, `√1.5`) estimates σ. Such a trace is thinned to 5 m edges,
 /// long enough for a 250 m bend to turn measurably from vertex to vertex.
@@ -241,7 +241,6 @@ fn working_noise(pts: &[[f64; 2]], user_sigma: f64) -> Working {
         return Working {
             sigma: user_sigma,
             keep: thin(pts, (10.0 * user_sigma).min(8.0)),
-            dense: false,
             logged: false,
         };
     }
@@ -270,7 +269,6 @@ fn working_noise(pts: &[[f64; 2]], user_sigma: f64) -> Working {
     Working {
         sigma,
         keep,
-        dense: true,
         logged: evenly_spaced(&thinned),
     }
 }
@@ -289,8 +287,6 @@ struct Working {
     sigma: f64,
     /// The vertices kept for finding turns ([`thin`]).
     keep: Vec<usize>,
-    /// Points closer than four noise deviations, or evenly spaced.
-    dense: bool,
     /// Evenly spaced, as a logger spaces them.
     logged: bool,
 }
@@ -314,7 +310,7 @@ fn thin(pts: &[[f64; 2]], min_edge_m: f64) -> Vec<usize> {
 /// extremes (a chord between two of those sits off the line). At 3 deviations (one in
 /// 370) the synthetic logged traces (`fit-accuracy --logged-spacing-m`) had 4–6 times
 /// the phantom turns; at 5, 7–12 points fewer turns were found at 1 m of noise.
-const DENSE_SIMPLIFY_SIGMAS: f64 = 4.0;
+const LOGGED_SIMPLIFY_SIGMAS: f64 = 4.0;
 
 /// Indices of the Ramer–Douglas–Peucker simplification of `pts` to `eps_m`: the ends,
 /// and recursively the vertex farthest from the chord of each stretch while it lies
@@ -371,7 +367,7 @@ pub const BOOTSTRAP_MAX_VERTICES: usize = 5000;
 /// reproducible. A trace of more than [`BOOTSTRAP_MAX_VERTICES`] keeps the analytic
 /// error.
 pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
-    let (mut fitted, _) = fit_once(course, options);
+    let mut fitted = fit_once(course, options);
     if course.points.len() > BOOTSTRAP_MAX_VERTICES || options.bootstrap_replicates < 2 {
         return fitted;
     }
@@ -398,24 +394,23 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
     fitted
 }
 
-/// One fit, and whether the trace was taken as dense.
-fn fit_once(course: &Course, options: &FitOptions) -> (FittedCourse, bool) {
+/// One fit, its standard errors the analytic ones.
+fn fit_once(course: &Course, options: &FitOptions) -> FittedCourse {
     let w = Work::new(course);
     let Working {
         sigma,
         keep,
-        dense,
         logged,
     } = working_noise(&w.pts, options.noise_m.max(1e-3));
     // A logged trace's straights would keep a vertex every few metres, each a chance for
     // noise to pass the turn test: simplify it as a person traces a map, keeping a vertex
-    // only where the line leaves the chord by more than DENSE_SIMPLIFY_SIGMAS noise
+    // only where the line leaves the chord by more than LOGGED_SIMPLIFY_SIGMAS noise
     // deviations (a curve of radius R keeps one every √(8Rε) metres). A hand trace
     // keeps its own vertices: its turns' vertices are a few metres apart, and
     // simplifying them lost a turn in sixteen.
     let keep = if logged {
         let thinned: Vec<[f64; 2]> = keep.iter().map(|&i| w.pts[i]).collect();
-        simplify(&thinned, DENSE_SIMPLIFY_SIGMAS * sigma)
+        simplify(&thinned, LOGGED_SIMPLIFY_SIGMAS * sigma)
             .into_iter()
             .map(|i| keep[i])
             .collect()
@@ -865,13 +860,12 @@ fn fit_once(course: &Course, options: &FitOptions) -> (FittedCourse, bool) {
     for (i, s) in segments.iter_mut().enumerate() {
         s.index = i;
     }
-    let fitted = FittedCourse {
+    FittedCourse {
         length_m: w.length_m,
         closed: w.closed,
         segments,
         noise_m: pooled,
-    };
-    (fitted, dense)
+    }
 }
 
 /// One circle of a turn split in parts: its points are `start..start + count` of the

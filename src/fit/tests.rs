@@ -226,8 +226,7 @@ fn the_bootstrap_spread_matches_the_analytic_error_where_the_segmentation_is_sta
     for seed in 1..=6 {
         let syn = trace(pieces.clone(), 0.5, &mut crate::rng::Rng::new(seed));
         let c = course(syn.trace_xy, true);
-        let (once, dense) = fit_once(&c, &options);
-        assert!(!dense);
+        let once = fit_once(&c, &options);
         let sd = bootstrap::radius_sd(&c, &once, &options, once.noise_m, 64, seed);
         for (s, sd) in once.segments.iter().zip(sd) {
             if let (Some(se), Some(sd)) = (s.radius_se_m, sd) {
