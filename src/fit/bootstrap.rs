@@ -3,8 +3,8 @@
 //!
 //! The analytic standard error of an arc holds its segmentation fixed: which vertices
 //! belong to it, whether its turn was split, where its tangent points are. On a hand
-//! trace, and at a logged trace's noise extremes, those choices hang on a vertex or two, and a different tracing of the same
-//! corner makes them differently. Adding fresh Gaussian noise of the trace's own size to
+//! trace, and at a logged trace's noise extremes, those choices hang on a vertex or
+//! two, and a different tracing of the same corner makes them differently. Adding fresh Gaussian noise of the trace's own size to
 //! every vertex and fitting the whole lap again shows that spread directly: for an
 //! estimator that is smooth in the data, `fit(y + e*) − fit(y)` has the distribution
 //! of `fit(truth + e) − fit(truth)`, and where it is not (a segmentation that flips) the

@@ -133,6 +133,16 @@ fn clothoid_transitions_are_found_with_their_length_and_the_arc_radius() {
     assert!(widest > 300.0, "the clothoids' gentle ends: {widest}");
 }
 
+/// `n` corners of `corner` pieces with a 200 m straight before each.
+fn corner_lap(n: usize, corner: &[crate::synthetic::Piece]) -> Vec<crate::synthetic::Piece> {
+    let mut pieces = Vec::new();
+    for _ in 0..n {
+        pieces.push(crate::synthetic::Piece::Straight(200.0));
+        pieces.extend_from_slice(corner);
+    }
+    pieces
+}
+
 /// `n` corners of `corner` pieces (each turning 360°/n), 200 m straights between them,
 /// traced with `noise_m` of noise (a vertex every 6–18° of heading) and fitted: the arcs
 /// of the lap.
@@ -142,13 +152,11 @@ fn fitted_lap(
     noise_m: f64,
     seed: u64,
 ) -> Vec<Segment> {
-    use crate::synthetic::{trace, Piece};
-    let mut pieces = Vec::new();
-    for _ in 0..n {
-        pieces.push(Piece::Straight(200.0));
-        pieces.extend_from_slice(corner);
-    }
-    let syn = trace(pieces, noise_m, &mut crate::rng::Rng::new(seed));
+    let syn = crate::synthetic::trace(
+        corner_lap(n, corner),
+        noise_m,
+        &mut crate::rng::Rng::new(seed),
+    );
     let f = fit(
         &course(syn.trace_xy.clone(), true),
         &FitOptions {
@@ -213,11 +221,7 @@ fn the_bootstrap_spread_matches_the_analytic_error_where_the_segmentation_is_sta
     // Four 40 m corners of 90° between 200 m straights: every corner is found whole, so
     // the refits' spread and the fit's own error estimate the same thing (the refits
     // also catch the odd refit that splits the corner, which widens some spreads).
-    let mut pieces = Vec::new();
-    for _ in 0..4 {
-        pieces.push(Piece::Straight(200.0));
-        pieces.push(Piece::Arc(40.0, PI / 2.0));
-    }
+    let pieces = corner_lap(4, &[Piece::Arc(40.0, PI / 2.0)]);
     let options = FitOptions {
         noise_m: 0.5,
         ..FitOptions::default()
