@@ -156,18 +156,23 @@ pub fn sensitivity(
     })
 }
 
-/// Monte Carlo samples behind [`loss_interval`].
+/// Monte Carlo samples behind [`loss_interval`]'s draws.
 pub const INTERVAL_SAMPLES: usize = 400;
 
-/// The 95 % interval of the mileage loss when each turn's radius is known only to its
-/// standard error (a traced map gives no more). Radii are drawn independently and
-/// log-normally, `r·exp(z·se/r)` with `z ~ N(0, 1)` — a radius error is a relative one,
-/// and a radius cannot turn negative — the loss is recomputed for each draw, and the
-/// 2.5th and 97.5th percentiles are returned. Each turn keeps its heading change (the
-/// lines on either side fix it): a tighter draw is a shorter turn, the rest of the lap
-/// driven straight ([`Weights::with_radii`]). A draw tighter than the linkage can steer
-/// is taken at the tightest radius it can (the driver cannot turn tighter than lock).
-/// Turns without a standard error keep their radius. `None` when no draw can be evaluated.
+/// Refits [`loss_interval`] needs before it reads the loss's spread from them.
+pub const MIN_REPLICATES: usize = 8;
+
+/// The 95 % interval of the mileage loss, for weights fitted to a traced map (which
+/// cannot give more than an interval). `None` when it cannot be evaluated.
+///
+/// When the weights carry at least [`MIN_REPLICATES`] refits of their trace
+/// ([`Weights::replicates`]), the loss is recomputed on each, and the interval is
+/// `M·exp(±1.96·s)`, with `M` the loss and `s` the standard deviation of the refits' log
+/// losses: a refit's turns are segmented afresh, so the pieces of a turn split in two
+/// move together (one tighter, the other wider), as independent draws cannot.
+///
+/// Otherwise each turn's radius is drawn independently and log-normally from its
+/// standard error ([`draw_interval`]).
 pub fn loss_interval(
     chassis: &Chassis,
     linkage: &Linkage,
@@ -176,8 +181,57 @@ pub fn loss_interval(
     model: LossModel,
     seed: u64,
 ) -> Option<(f64, f64)> {
+    if weights.replicates().len() < MIN_REPLICATES {
+        return draw_interval(chassis, linkage, weights, energy, model, seed);
+    }
+    let tightest = tightest_m(chassis, linkage);
+    let loss = |w: &Weights| {
+        let radii: Vec<f64> = w.turns().iter().map(|t| t.radius_m.max(tightest)).collect();
+        mileage_loss(chassis, linkage, &w.with_radii(&radii), energy, model)
+            .ok()
+            .map(|m| m.mpg_lost)
+    };
+    let m = loss(weights)?;
+    let logs: Vec<f64> = weights
+        .replicates()
+        .iter()
+        .filter_map(loss)
+        .filter(|&l| l > 0.0)
+        .map(f64::ln)
+        .collect();
+    if !(m > 0.0) || logs.len() < MIN_REPLICATES {
+        return draw_interval(chassis, linkage, weights, energy, model, seed);
+    }
+    let n = logs.len() as f64;
+    let mean = logs.iter().sum::<f64>() / n;
+    let sd = (logs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+    Some((m * (-1.96 * sd).exp(), m * (1.96 * sd).exp()))
+}
+
+/// The tightest radius the linkage can steer, metres.
+fn tightest_m(chassis: &Chassis, linkage: &Linkage) -> f64 {
+    crate::linkage::radius_for_outside_m(chassis, linkage.lock_outside_rad()) + 1e-9
+}
+
+/// The 95 % interval of the mileage loss when each turn's radius is known only to its
+/// standard error. Radii are drawn independently and log-normally, `r·exp(z·se/r)` with
+/// `z ~ N(0, 1)` — a radius error is a relative one, and a radius cannot turn negative —
+/// the loss is recomputed for each of [`INTERVAL_SAMPLES`] draws, and the 2.5th and
+/// 97.5th percentiles are returned. Each turn keeps its heading change (the lines on
+/// either side fix it): a tighter draw is a shorter turn, the rest of the lap driven
+/// straight ([`Weights::with_radii`]). A draw tighter than the linkage can steer is taken
+/// at the tightest radius it can (the driver cannot turn tighter than lock). Turns
+/// without a standard error keep their radius. `None` when no draw can be evaluated.
+pub fn draw_interval(
+    chassis: &Chassis,
+    linkage: &Linkage,
+    weights: &Weights,
+    energy: &Energy,
+    model: LossModel,
+    seed: u64,
+) -> Option<(f64, f64)> {
     let mut rng = crate::rng::Rng::new(seed);
-    let tightest = crate::linkage::radius_for_outside_m(chassis, linkage.lock_outside_rad()) + 1e-9;
+    let tightest = tightest_m(chassis, linkage);
     let mut losses: Vec<f64> = (0..INTERVAL_SAMPLES)
         .filter_map(|_| {
             let radii: Vec<f64> = weights
@@ -237,6 +291,82 @@ mod tests {
                 .unwrap()
                 .mpg_lost,
             0.0
+        );
+    }
+
+    fn psu() -> (Chassis, Linkage, Energy) {
+        let ch = Chassis::new(0.6255, 1.6).unwrap();
+        let l = Linkage::from_tie_rod(0.6255, 0.5, 14f64.to_radians()).unwrap();
+        let e = Energy {
+            cornering_stiffness_n_per_rad: 5695.65,
+            drag_n: 17.15,
+            mileage_mpg: 4700.0,
+        };
+        (ch, l, e)
+    }
+
+    #[test]
+    fn refits_that_agree_on_the_loss_give_a_narrow_interval_where_draws_cannot() {
+        // One 90° turn traced as two pieces whose split is uncertain (large SEs), and
+        // refits that split it elsewhere but always drive the same two radii' worth.
+        let (ch, l, e) = psu();
+        let rows = [(Some(20.0), 15.0), (Some(20.0), 16.4), (None, 900.0)];
+        let fitted = Weights::from_rows(rows)
+            .unwrap()
+            .with_radius_se([Some(12.0), Some(12.0)]);
+        let refits: Vec<Weights> = (0..16)
+            .map(|k| {
+                let cut = 10.0 + k as f64;
+                Weights::from_rows([(Some(20.0), cut), (Some(20.0), 31.4 - cut), (None, 900.0)])
+                    .unwrap()
+            })
+            .collect();
+        let m = mileage_loss(&ch, &l, &fitted, &e, LossModel::Paper)
+            .unwrap()
+            .mpg_lost;
+        let draws = draw_interval(&ch, &l, &fitted, &e, LossModel::Paper, 1).unwrap();
+        assert!(draws.1 / draws.0 > 2.0, "draws {draws:?}");
+        let with = fitted.clone().with_replicates(refits);
+        let (lo, hi) = loss_interval(&ch, &l, &with, &e, LossModel::Paper, 1).unwrap();
+        assert!(
+            (lo - m).abs() < 1e-9 * m && (hi - m).abs() < 1e-9 * m,
+            "{lo} {hi} {m}"
+        );
+    }
+
+    #[test]
+    fn the_refit_interval_is_the_loss_times_the_spread_of_the_refits_log_losses() {
+        let (ch, l, e) = psu();
+        let at = |r: f64| Weights::from_rows([(Some(r), 40.0), (None, 960.0)]).unwrap();
+        let refits: Vec<Weights> = [18.0, 20.0, 22.0, 25.0, 30.0, 19.0, 21.0, 24.0]
+            .iter()
+            .map(|&r| at(r))
+            .collect();
+        let loss = |w: &Weights| {
+            mileage_loss(&ch, &l, w, &e, LossModel::Paper)
+                .unwrap()
+                .mpg_lost
+        };
+        let logs: Vec<f64> = refits.iter().map(|w| loss(w).ln()).collect();
+        let mean = logs.iter().sum::<f64>() / 8.0;
+        let sd = (logs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / 7.0).sqrt();
+        let m = loss(&at(21.0));
+        let (lo, hi) = loss_interval(
+            &ch,
+            &l,
+            &at(21.0).with_replicates(refits.clone()),
+            &e,
+            LossModel::Paper,
+            1,
+        )
+        .unwrap();
+        assert!((lo / m - (-1.96 * sd).exp()).abs() < 1e-12);
+        assert!((hi / m - (1.96 * sd).exp()).abs() < 1e-12);
+        // Too few refits: the independent draws decide (no SE here, so no width at all).
+        let few = at(21.0).with_replicates(refits[..MIN_REPLICATES - 1].to_vec());
+        assert_eq!(
+            loss_interval(&ch, &l, &few, &e, LossModel::Paper, 1),
+            Some((m, m))
         );
     }
 }

@@ -442,6 +442,8 @@ pub struct Accuracy {
     pub mileage_err_median: f64,
     /// Share of courses whose 95 % mileage interval holds the true loss.
     pub mileage_interval_coverage: f64,
+    /// Median over courses of the mileage interval's width over the fitted loss.
+    pub mileage_interval_width: f64,
 }
 
 fn quantile(v: &mut [f64], q: f64) -> f64 {
@@ -482,7 +484,7 @@ pub fn accuracy_of(courses: usize, noise_m: f64, seed: u64, tracing: Tracing) ->
     let mut rng = Rng::new(seed ^ noise_m.to_bits());
     let (mut errs, mut common_ours, mut common_oracle) = (Vec::new(), Vec::new(), Vec::new());
     let (mut arcs_total, mut found, mut phantoms, mut covered) = (0usize, 0usize, 0usize, 0usize);
-    let (mut mileage_errs, mut interval_hits) = (Vec::new(), 0usize);
+    let (mut mileage_errs, mut interval_hits, mut widths) = (Vec::new(), 0usize, Vec::new());
     for k in 0..courses {
         let pieces = random_pieces(&mut rng);
         let syn = match tracing {
@@ -595,6 +597,7 @@ pub fn accuracy_of(courses: usize, noise_m: f64, seed: u64, tracing: Tracing) ->
                 if (lo..=hi).contains(&t.mpg_lost) {
                     interval_hits += 1;
                 }
+                widths.push((hi - lo) / e.mpg_lost);
             }
         }
     }
@@ -617,6 +620,7 @@ pub fn accuracy_of(courses: usize, noise_m: f64, seed: u64, tracing: Tracing) ->
         se_coverage: covered as f64 / found.max(1) as f64,
         mileage_err_median: quantile(&mut mileage_errs, 0.5),
         mileage_interval_coverage: interval_hits as f64 / n_mileage as f64,
+        mileage_interval_width: quantile(&mut widths, 0.5),
     }
 }
 

@@ -444,14 +444,17 @@ fn synthetic_accuracy_holds_its_measured_floor() {
     // the numbers reported for issue #3, not the goals (which are not all met).
     // Measured on this sample (session 4): recall 95.8 %, median radius error 5.5 %,
     // 95 % intervals holding the radius 96.2 % of the time (85.2 % before the refits'
-    // spread joined the standard error), mileage error 7.9 %, mileage intervals holding
-    // the true loss on 18 of 20 courses.
+    // spread joined the standard error), mileage error 7.9 %. Session 5: mileage
+    // intervals from the refits' losses hold the true loss on 20 of 20 courses, with a
+    // median width of 87 % of the loss; drawing each radius from its standard error held
+    // it on 18, with a median width of 331 %.
     let a = ackertrack::synthetic::accuracy(20, 0.5, 1);
     assert!(a.recall >= 0.93, "{a:?}");
     assert!(a.radius_err.0 <= 0.065, "{a:?}");
     assert!(a.se_coverage >= 0.92, "{a:?}");
     assert!(a.mileage_err_median <= 0.10, "{a:?}");
-    assert!(a.mileage_interval_coverage >= 0.85, "{a:?}");
+    assert!(a.mileage_interval_coverage >= 0.95, "{a:?}");
+    assert!(a.mileage_interval_width <= 1.5, "{a:?}");
 }
 
 #[test]
@@ -462,7 +465,8 @@ fn logged_traces_hold_their_measured_floor() {
     // 95 % intervals holding the radius 93.5 % of the time (74 % before such traces were
     // refitted for their standard errors). Before logged traces were simplified like a
     // hand trace, these courses drew about a dozen phantom turns each and a mileage error
-    // of about 200 %.
+    // of about 200 %. Session 5: the mileage interval from the refits' losses holds the
+    // true loss on 10 of 10 courses (8 when each radius was drawn from its standard error).
     use ackertrack::synthetic::{accuracy_of, Tracing};
     let a = accuracy_of(10, 0.1, 1, Tracing::Logged { spacing_m: 1.0 });
     assert!(a.recall >= 0.9, "{a:?}");
@@ -470,4 +474,5 @@ fn logged_traces_hold_their_measured_floor() {
     assert!(a.radius_err.0 <= 0.01, "{a:?}");
     assert!(a.mileage_err_median <= 0.09, "{a:?}");
     assert!(a.se_coverage >= 0.90, "{a:?}");
+    assert!(a.mileage_interval_coverage >= 0.9, "{a:?}");
 }

@@ -21,6 +21,7 @@ pub struct AccuracyRow {
     pub se95_coverage_pct: f64,
     pub mileage_err_median_pct: f64,
     pub mileage_interval_coverage_pct: f64,
+    pub mileage_interval_width_median_pct: f64,
 }
 
 #[derive(Serialize)]
@@ -46,6 +47,7 @@ impl From<Accuracy> for AccuracyRow {
             se95_coverage_pct: 100.0 * a.se_coverage,
             mileage_err_median_pct: 100.0 * a.mileage_err_median,
             mileage_interval_coverage_pct: 100.0 * a.mileage_interval_coverage,
+            mileage_interval_width_median_pct: 100.0 * a.mileage_interval_width,
         }
     }
 }
@@ -71,6 +73,7 @@ impl Render for AccuracyOut {
                 "se95_cov%",
                 "mpg_err_med%",
                 "mpg_int_cov%",
+                "mpg_int_width%",
             ],
             self.rows
                 .iter()
@@ -90,6 +93,7 @@ impl Render for AccuracyOut {
                         format!("{:.1}", r.se95_coverage_pct),
                         format!("{:.2}", r.mileage_err_median_pct),
                         format!("{:.1}", r.mileage_interval_coverage_pct),
+                        format!("{:.0}", r.mileage_interval_width_median_pct),
                     ]
                 })
                 .collect(),

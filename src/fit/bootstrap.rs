@@ -15,27 +15,22 @@ use crate::course::Course;
 use crate::rng::Rng;
 use rayon::prelude::*;
 
-/// Replicate fits behind [`radius_sd`] by default: the standard deviation of 32 draws is
+/// Refits behind [`radius_sd`] by default: the standard deviation of 32 draws is
 /// within about 13 % of the truth.
 pub const REPLICATES: usize = 32;
 
-/// For each segment of `fitted` (the fit of `course` with `options`), the standard
-/// deviation of its radius over `replicates` refits of the course with Gaussian noise of
-/// `noise_m` added to each coordinate of every vertex; `None` for straights,
-/// transitions and arcs matched in fewer than half the replicates. An arc's replicate is
-/// the arc of the same direction that covers its middle (lap distances scaled to the
-/// replicate's length), else the one of the same direction whose middle is nearest,
-/// within half its length (at least 5 m). Replicate `r` draws its noise from
-/// `Rng::new(seed + r)`, so the result does not depend on the thread count.
-pub fn radius_sd(
+/// `replicates` refits of `course` with `options`, each with Gaussian noise of `noise_m`
+/// added to each coordinate of every vertex. Replicate `r` draws its noise from
+/// `Rng::new(seed + r)`, so the result does not depend on the thread count. The refits'
+/// own standard errors are the analytic ones.
+pub fn refits(
     course: &Course,
-    fitted: &FittedCourse,
     options: &FitOptions,
     noise_m: f64,
     replicates: usize,
     seed: u64,
-) -> Vec<Option<f64>> {
-    let draws: Vec<Vec<Option<f64>>> = (0..replicates as u64)
+) -> Vec<FittedCourse> {
+    (0..replicates as u64)
         .into_par_iter()
         .map(|r| {
             let mut rng = Rng::new(seed.wrapping_add(r));
@@ -44,7 +39,20 @@ pub fn radius_sd(
                 p[0] += noise_m * rng.normal();
                 p[1] += noise_m * rng.normal();
             }
-            let refit = fit_once(&again, options);
+            fit_once(&again, options)
+        })
+        .collect()
+}
+
+/// For each segment of `fitted`, the standard deviation of its radius over `refits`;
+/// `None` for straights, transitions and arcs matched in fewer than half the refits. An
+/// arc's counterpart in a refit is the arc of the same direction that covers its middle
+/// (lap distances scaled to the refit's length), else the one of the same direction
+/// whose middle is nearest, within half its length (at least 5 m).
+pub fn radius_sd(fitted: &FittedCourse, refits: &[FittedCourse]) -> Vec<Option<f64>> {
+    let draws: Vec<Vec<Option<f64>>> = refits
+        .iter()
+        .map(|refit| {
             let scale = refit.length_m / fitted.length_m;
             fitted
                 .segments
@@ -52,7 +60,7 @@ pub fn radius_sd(
                 .map(|seg| {
                     let mid = 0.5 * (seg.start_m + seg.end_m) * scale;
                     (seg.kind == SegmentKind::Arc)
-                        .then(|| matching_radius(&refit, mid, 0.5 * seg.length_m * scale, seg))
+                        .then(|| matching_radius(refit, mid, 0.5 * seg.length_m * scale, seg))
                         .flatten()
                 })
                 .collect()
@@ -61,7 +69,7 @@ pub fn radius_sd(
     (0..fitted.segments.len())
         .map(|i| {
             let r: Vec<f64> = draws.iter().filter_map(|d| d[i]).collect();
-            (r.len() * 2 >= replicates && r.len() >= 2).then(|| {
+            (r.len() * 2 >= refits.len() && r.len() >= 2).then(|| {
                 let n = r.len() as f64;
                 let mean = r.iter().sum::<f64>() / n;
                 (r.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()

@@ -149,6 +149,9 @@ pub struct FittedCourse {
     pub segments: Vec<Segment>,
     /// The pooled residual noise of all fits, metres.
     pub noise_m: f64,
+    /// The refits behind the standard errors ([`bootstrap::refits`]), whose own
+    /// `replicates` are empty; empty when the trace was not refitted.
+    pub replicates: Vec<FittedCourse>,
 }
 
 /// The working polyline: open, with cumulative distances and a map back to the
@@ -363,9 +366,10 @@ pub const BOOTSTRAP_MAX_VERTICES: usize = 5000;
 /// spread of its radius over [`FitOptions::bootstrap_replicates`] refits of the trace
 /// with fresh noise of the lap's pooled size ([`bootstrap`]): the analytic error holds
 /// the segmentation fixed, and which vertices an arc gets, and whether its turn splits,
-/// hang on a vertex or two. The replicates' noise is seeded from the course, so a fit is
+/// hang on a vertex or two. The refits are kept in [`FittedCourse::replicates`] (the mileage interval
+/// reads their losses). The replicates' noise is seeded from the course, so a fit is
 /// reproducible. A trace of more than [`BOOTSTRAP_MAX_VERTICES`] keeps the analytic
-/// error.
+/// error and has no refits.
 pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
     let mut fitted = fit_once(course, options);
     if course.points.len() > BOOTSTRAP_MAX_VERTICES || options.bootstrap_replicates < 2 {
@@ -378,19 +382,20 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
             (h.rotate_left(5) ^ p[0].to_bits() ^ p[1].to_bits().rotate_left(32))
                 .wrapping_mul(0x100_0000_01B3)
         });
-    let sd = bootstrap::radius_sd(
+    let refits = bootstrap::refits(
         course,
-        &fitted,
         options,
         fitted.noise_m,
         options.bootstrap_replicates,
         seed,
     );
+    let sd = bootstrap::radius_sd(&fitted, &refits);
     for (seg, sd) in fitted.segments.iter_mut().zip(sd) {
         if let Some(sd) = sd {
             seg.radius_se_m = Some(seg.radius_se_m.map_or(sd, |se| se.max(sd)));
         }
     }
+    fitted.replicates = refits;
     fitted
 }
 
@@ -865,6 +870,7 @@ fn fit_once(course: &Course, options: &FitOptions) -> FittedCourse {
         closed: w.closed,
         segments,
         noise_m: pooled,
+        replicates: Vec::new(),
     }
 }
 

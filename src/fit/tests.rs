@@ -231,7 +231,8 @@ fn the_bootstrap_spread_matches_the_analytic_error_where_the_segmentation_is_sta
         let syn = trace(pieces.clone(), 0.5, &mut crate::rng::Rng::new(seed));
         let c = course(syn.trace_xy, true);
         let once = fit_once(&c, &options);
-        let sd = bootstrap::radius_sd(&c, &once, &options, once.noise_m, 64, seed);
+        let refits = bootstrap::refits(&c, &options, once.noise_m, 64, seed);
+        let sd = bootstrap::radius_sd(&once, &refits);
         for (s, sd) in once.segments.iter().zip(sd) {
             if let (Some(se), Some(sd)) = (s.radius_se_m, sd) {
                 ratios.push(sd / se);

@@ -240,12 +240,20 @@ pub fn write_surface_parquet(
     write_table(path, &table)
 }
 
-/// Writes fitted segments: the fit stage's table (schema in `docs/cache.md`).
+/// Writes fitted segments: the fit stage's table (schema in `docs/cache.md`) without
+/// the refits, so every row is a segment of the fit (`replicate` 0).
 pub fn write_segments_parquet(
     path: &Path,
     fitted: &crate::fit::FittedCourse,
 ) -> Result<(), InputError> {
-    write_table(path, &super::stages::fitted_table(fitted))
+    let alone = crate::fit::FittedCourse {
+        length_m: fitted.length_m,
+        closed: fitted.closed,
+        segments: fitted.segments.clone(),
+        noise_m: fitted.noise_m,
+        replicates: Vec::new(),
+    };
+    write_table(path, &super::stages::fitted_table(&alone))
 }
 
 /// Writes turn weights: the weights stage's table, binned by `bin_edges_m` (schema in

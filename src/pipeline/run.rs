@@ -68,10 +68,10 @@ fn par_map<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> 
 /// Stage versions: bump one when its code changes what it computes.
 pub const STAGE_VERSIONS: [(&str, u32); 8] = [
     ("ingest", 1),
-    ("fit", 9),
-    ("weights", 2),
+    ("fit", 10),
+    ("weights", 3),
     ("optimize", 1),
-    ("mileage", 1),
+    ("mileage", 2),
     ("season", 1),
     ("summary", 1),
     ("report", 4),

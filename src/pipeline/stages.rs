@@ -97,25 +97,41 @@ fn word<T: std::fmt::Debug>(v: T) -> String {
     format!("{v:?}").to_lowercase()
 }
 
-/// The fitted segments: `index` (UInt32), `kind`, `direction` (String), `radius_m`,
-/// `radius_se_m`, `centre_x_m`, `centre_y_m` (null for straights), `length_m`,
-/// `turn_deg`, `start_m`, `end_m`, `rms_m`; metadata `length_m`, `closed`, `noise_m`.
+/// The fitted segments: `replicate`, `index` (UInt32), `kind`, `direction` (String),
+/// `radius_m`, `radius_se_m`, `centre_x_m`, `centre_y_m` (null for straights),
+/// `length_m`, `turn_deg`, `start_m`, `end_m`, `rms_m`; metadata `length_m`, `closed`,
+/// `noise_m`, and `replicate_length_m`, `replicate_noise_m` (JSON lists). Replicate 0
+/// is the fit, 1…N its refits.
 pub fn fitted_table(f: &FittedCourse) -> Table {
-    let seg = &f.segments;
-    let fl = |g: fn(&Segment) -> f64| ColumnData::F64(seg.iter().map(g).collect());
-    let ol = |g: fn(&Segment) -> Option<f64>| ColumnData::OptF64(seg.iter().map(g).collect());
+    let fits: Vec<&FittedCourse> = std::iter::once(f).chain(&f.replicates).collect();
+    let seg: Vec<(u32, &Segment)> = fits
+        .iter()
+        .enumerate()
+        .flat_map(|(r, c)| c.segments.iter().map(move |s| (r as u32, s)))
+        .collect();
+    let fl = |g: fn(&Segment) -> f64| ColumnData::F64(seg.iter().map(|s| g(s.1)).collect());
+    let ol =
+        |g: fn(&Segment) -> Option<f64>| ColumnData::OptF64(seg.iter().map(|s| g(s.1)).collect());
+    let list = |g: fn(&FittedCourse) -> f64| {
+        serde_json::to_string(&f.replicates.iter().map(g).collect::<Vec<f64>>())
+            .expect("numbers serialise")
+    };
     Table::default()
         .with(
+            "replicate",
+            ColumnData::U32(seg.iter().map(|s| s.0).collect()),
+        )
+        .with(
             "index",
-            ColumnData::U32(seg.iter().map(|s| s.index as u32).collect()),
+            ColumnData::U32(seg.iter().map(|s| s.1.index as u32).collect()),
         )
         .with(
             "kind",
-            ColumnData::Str(seg.iter().map(|s| word(s.kind)).collect()),
+            ColumnData::Str(seg.iter().map(|s| word(s.1.kind)).collect()),
         )
         .with(
             "direction",
-            ColumnData::Str(seg.iter().map(|s| word(s.direction)).collect()),
+            ColumnData::Str(seg.iter().map(|s| word(s.1.direction)).collect()),
         )
         .with("radius_m", ol(|s| s.radius_m))
         .with("radius_se_m", ol(|s| s.radius_se_m))
@@ -129,19 +145,50 @@ pub fn fitted_table(f: &FittedCourse) -> Table {
         .meta("length_m", num(f.length_m))
         .meta("closed", f.closed.to_string())
         .meta("noise_m", num(f.noise_m))
+        .meta("replicate_length_m", list(|c| c.length_m))
+        .meta("replicate_noise_m", list(|c| c.noise_m))
+}
+
+fn meta_list(t: &Table, key: &str) -> Result<Vec<f64>, String> {
+    serde_json::from_str(t.meta_value(key).unwrap_or("[]"))
+        .map_err(|e| format!("metadata `{key}`: {e}"))
 }
 
 /// The fitted course back from its table.
 pub fn fitted_from(t: &Table) -> Result<FittedCourse, String> {
+    let replicate = t.u32s("replicate")?;
     let index = t.u32s("index")?;
     let (kind, dir) = (t.strs("kind")?, t.strs("direction")?);
     let (radius, se) = (t.opt_f64s("radius_m")?, t.opt_f64s("radius_se_m")?);
     let (cx, cy) = (t.opt_f64s("centre_x_m")?, t.opt_f64s("centre_y_m")?);
     let (length, turn) = (t.f64s("length_m")?, t.f64s("turn_deg")?);
     let (start, end, rms) = (t.f64s("start_m")?, t.f64s("end_m")?, t.f64s("rms_m")?);
-    let mut segments = Vec::with_capacity(index.len());
+    let closed = meta_bool(t, "closed")?;
+    let (lengths, noises) = (
+        meta_list(t, "replicate_length_m")?,
+        meta_list(t, "replicate_noise_m")?,
+    );
+    if lengths.len() != noises.len() {
+        return Err(
+            "metadata `replicate_length_m` and `replicate_noise_m` differ in length".into(),
+        );
+    }
+    let mut fits: Vec<FittedCourse> =
+        std::iter::once((meta_f64(t, "length_m")?, meta_f64(t, "noise_m")?))
+            .chain(lengths.into_iter().zip(noises))
+            .map(|(length_m, noise_m)| FittedCourse {
+                length_m,
+                closed,
+                segments: Vec::new(),
+                noise_m,
+                replicates: Vec::new(),
+            })
+            .collect();
     for i in 0..index.len() {
-        segments.push(Segment {
+        let fit = fits
+            .get_mut(replicate[i] as usize)
+            .ok_or_else(|| format!("row {}: replicate {} has no metadata", i + 1, replicate[i]))?;
+        fit.segments.push(Segment {
             index: index[i] as usize,
             kind: match kind[i].as_str() {
                 "straight" => SegmentKind::Straight,
@@ -164,18 +211,16 @@ pub fn fitted_from(t: &Table) -> Result<FittedCourse, String> {
             rms_m: rms[i],
         });
     }
-    Ok(FittedCourse {
-        length_m: meta_f64(t, "length_m")?,
-        closed: meta_bool(t, "closed")?,
-        segments,
-        noise_m: meta_f64(t, "noise_m")?,
-    })
+    let mut fitted = fits.remove(0);
+    fitted.replicates = fits;
+    Ok(fitted)
 }
 
 /// Turn weights: one row per turn and a last one for the straights: `radius_m` (null
 /// for the straights), `radius_se_m`, `length_m`, `weight`, `bin` (the histogram bin's
-/// label); metadata `total_length_m` and `histogram` (JSON: label, radius_lo_m,
-/// radius_hi_m, length_m, weight per bin).
+/// label); metadata `total_length_m`, `histogram` (JSON: label, radius_lo_m,
+/// radius_hi_m, length_m, weight per bin) and `replicates` (JSON: per refit of the
+/// trace, its `[radius_m, length_m]` rows, radius null for the straights).
 pub fn weights_table(w: &Weights, bin_edges_m: &[f64]) -> Table {
     let t = w.turns();
     let bins = w.histogram(bin_edges_m);
@@ -212,6 +257,11 @@ pub fn weights_table(w: &Weights, bin_edges_m: &[f64]) -> Table {
         .with("bin", ColumnData::Str(bin))
         .meta("total_length_m", num(w.total_length_m()))
         .meta("histogram", serde_json::Value::from(histogram).to_string())
+        .meta(
+            "replicates",
+            serde_json::to_string(&w.replicates().iter().map(Weights::rows).collect::<Vec<_>>())
+                .expect("numbers serialise"),
+        )
 }
 
 /// The weights back from their table.
@@ -225,5 +275,87 @@ pub fn weights_from(t: &Table) -> Result<Weights, String> {
         .zip(se)
         .filter(|(r, _)| r.is_some())
         .map(|(_, s)| s);
-    Ok(w.with_radius_se(ses))
+    let replicates = replicates_from(t.meta_value("replicates").unwrap_or("[]"))?;
+    Ok(w.with_radius_se(ses).with_replicates(replicates))
+}
+
+/// The refits' weights from a weights table's `replicates` metadata.
+pub(super) fn replicates_from(json: &str) -> Result<Vec<Weights>, String> {
+    let replicates: Vec<Vec<(Option<f64>, f64)>> =
+        serde_json::from_str(json).map_err(|e| format!("metadata `replicates`: {e}"))?;
+    replicates
+        .into_iter()
+        .enumerate()
+        .map(|(i, rows)| {
+            Weights::from_rows(rows)
+                .map_err(|e| format!("metadata `replicates`, refit {}: {e}", i + 1))
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::course::{ingest, IngestOptions, TraceFormat};
+    use crate::fit::{fit, FitOptions};
+    use crate::pipeline::parquet::{table_from_parquet, table_to_parquet};
+
+    #[test]
+    fn a_fit_and_its_weights_come_back_from_parquet_with_their_refits() {
+        let mut rng = crate::rng::Rng::new(5);
+        let pieces = crate::synthetic::random_pieces(&mut rng);
+        let syn = crate::synthetic::trace(pieces, 0.5, &mut rng);
+        let text = crate::synthetic::to_geojson(&syn);
+        let course = ingest(
+            text.as_bytes(),
+            TraceFormat::GeoJson,
+            &IngestOptions::default(),
+        )
+        .expect("synthetic traces ingest");
+        let fitted = fit(
+            &course,
+            &FitOptions {
+                bootstrap_replicates: 4,
+                ..FitOptions::default()
+            },
+        );
+        assert_eq!(fitted.replicates.len(), 4);
+        let through = |t: &Table| table_from_parquet(&table_to_parquet(t).unwrap()).unwrap();
+        let back = fitted_from(&through(&fitted_table(&fitted))).unwrap();
+        // Field by field, not ==: an arc of one vertex has a NaN rms, and the turn goes
+        // through degrees.
+        let fits = |f: &FittedCourse| {
+            let mut all = vec![f.clone()];
+            all.extend(f.replicates.iter().cloned());
+            all
+        };
+        assert_eq!(fits(&back).len(), 5);
+        for (b, f) in fits(&back).iter().zip(fits(&fitted)) {
+            assert_eq!(
+                (b.length_m, b.closed, b.noise_m),
+                (f.length_m, f.closed, f.noise_m)
+            );
+            assert_eq!(b.segments.len(), f.segments.len());
+            for (x, y) in b.segments.iter().zip(&f.segments) {
+                assert_eq!(
+                    (x.index, x.kind, x.direction),
+                    (y.index, y.kind, y.direction)
+                );
+                assert_eq!(
+                    (x.radius_m, x.radius_se_m, x.centre),
+                    (y.radius_m, y.radius_se_m, y.centre)
+                );
+                assert_eq!(
+                    (x.length_m, x.start_m, x.end_m),
+                    (y.length_m, y.start_m, y.end_m)
+                );
+                assert!((x.turn_rad - y.turn_rad).abs() < 1e-12);
+            }
+        }
+        let w = Weights::from_fit(&fitted).unwrap();
+        assert_eq!(w.replicates().len(), 4);
+        let wb = weights_from(&through(&weights_table(&w, &[0.0, 50.0, f64::INFINITY]))).unwrap();
+        assert_eq!(wb.replicates(), w.replicates());
+        assert_eq!(wb.turns(), w.turns());
+    }
 }

@@ -24,6 +24,9 @@ pub struct Weights {
     turns: Vec<TurnWeight>,
     straight_length_m: f64,
     total_length_m: f64,
+    /// The same course's weights from each refit of its trace, when it was refitted
+    /// (their own `replicates` are empty).
+    replicates: Vec<Weights>,
 }
 
 /// Pieces a clothoid transition is weighted as (see [`Weights::from_fit`]).
@@ -127,6 +130,7 @@ impl Weights {
             turns,
             straight_length_m,
             total_length_m,
+            replicates: Vec::new(),
         })
     }
 
@@ -170,7 +174,8 @@ impl Weights {
     /// Weights of a fitted course: one turn per arc, with its radius's standard error;
     /// a clothoid transition (curvature going linearly from 0 to 1/R) as
     /// [`TRANSITION_PIECES`] equal pieces at the curvature of their middles; straights as
-    /// straight distance.
+    /// straight distance. The course's refits give the replicates, weighted alike (without
+    /// standard errors).
     pub fn from_fit(course: &FittedCourse) -> Result<Self, WeightsError> {
         let mut rows = Vec::new();
         let mut ses = Vec::new();
@@ -190,7 +195,37 @@ impl Weights {
                 _ => rows.push((None, s.length_m)),
             }
         }
-        Ok(Self::from_rows(rows)?.with_radius_se(ses))
+        // Only their radii and lengths are used (and stored).
+        let replicates = course
+            .replicates
+            .iter()
+            .map(|r| Ok(Self::from_fit(r)?.with_radius_se(std::iter::repeat(None))))
+            .collect::<Result<_, WeightsError>>()?;
+        Ok(Self::from_rows(rows)?
+            .with_radius_se(ses)
+            .with_replicates(replicates))
+    }
+
+    /// The same weights with `replicates` as their refits' weights.
+    pub fn with_replicates(mut self, replicates: Vec<Weights>) -> Self {
+        self.replicates = replicates;
+        self
+    }
+
+    /// The weights of the trace's refits ([`crate::fit::bootstrap`]); empty when it was
+    /// not refitted, or the weights were not fitted.
+    pub fn replicates(&self) -> &[Weights] {
+        &self.replicates
+    }
+
+    /// Rows as [`Weights::from_rows`] takes them: the turns in order, then one for the
+    /// straights.
+    pub fn rows(&self) -> Vec<(Option<f64>, f64)> {
+        self.turns
+            .iter()
+            .map(|t| (Some(t.radius_m), t.length_m))
+            .chain([(None, self.straight_length_m)])
+            .collect()
     }
 
     /// The same weights with the turns' radius standard errors, in turn order.
@@ -206,7 +241,11 @@ impl Weights {
     /// the distance it gains or loses is driven straight. Should the turns outgrow the
     /// lap, the lap grows with them.
     pub fn with_radii(&self, radii_m: &[f64]) -> Self {
-        let mut w = self.clone();
+        let mut w = Self {
+            turns: self.turns.clone(),
+            replicates: Vec::new(),
+            ..*self
+        };
         for (t, &r) in w.turns.iter_mut().zip(radii_m) {
             t.length_m *= r / t.radius_m;
             t.radius_m = r;
