@@ -163,7 +163,8 @@ pub const INTERVAL_SAMPLES: usize = 400;
 pub const MIN_REPLICATES: usize = 8;
 
 /// The 95 % interval of the mileage loss, for weights fitted to a traced map (which
-/// cannot give more than an interval). `None` when it cannot be evaluated.
+/// cannot give more than an interval). `None` when the weights carry no uncertainty
+/// (neither refits nor standard errors) or it cannot be evaluated.
 ///
 /// When the weights carry at least [`MIN_REPLICATES`] refits of their trace
 /// ([`Weights::replicates`]), the loss is recomputed on each, and the interval is
@@ -221,7 +222,9 @@ fn tightest_m(chassis: &Chassis, linkage: &Linkage) -> f64 {
 /// either side fix it): a tighter draw is a shorter turn, the rest of the lap driven
 /// straight ([`Weights::with_radii`]). A draw tighter than the linkage can steer is taken
 /// at the tightest radius it can (the driver cannot turn tighter than lock). Turns
-/// without a standard error keep their radius. `None` when no draw can be evaluated.
+/// without a standard error keep their radius. `None` when no turn has a standard error
+/// (weights typed in by hand say nothing of their uncertainty) or no draw can be
+/// evaluated.
 pub fn draw_interval(
     chassis: &Chassis,
     linkage: &Linkage,
@@ -230,6 +233,9 @@ pub fn draw_interval(
     model: LossModel,
     seed: u64,
 ) -> Option<(f64, f64)> {
+    if weights.turns().iter().all(|t| t.radius_se_m.is_none()) {
+        return None;
+    }
     let mut rng = crate::rng::Rng::new(seed);
     let tightest = tightest_m(chassis, linkage);
     let mut losses: Vec<f64> = (0..INTERVAL_SAMPLES)
@@ -362,11 +368,12 @@ mod tests {
         .unwrap();
         assert!((lo / m - (-1.96 * sd).exp()).abs() < 1e-12);
         assert!((hi / m - (1.96 * sd).exp()).abs() < 1e-12);
-        // Too few refits: the independent draws decide (no SE here, so no width at all).
+        // Too few refits: the independent draws decide, and without standard errors
+        // there is nothing to draw.
         let few = at(21.0).with_replicates(refits[..MIN_REPLICATES - 1].to_vec());
-        assert_eq!(
-            loss_interval(&ch, &l, &few, &e, LossModel::Paper, 1),
-            Some((m, m))
-        );
+        assert_eq!(loss_interval(&ch, &l, &few, &e, LossModel::Paper, 1), None);
+        let drawn = few.with_radius_se([Some(3.0)]);
+        let (lo, hi) = loss_interval(&ch, &l, &drawn, &e, LossModel::Paper, 1).unwrap();
+        assert!(lo < m && m < hi, "{lo} {m} {hi}");
     }
 }

@@ -306,6 +306,29 @@ fn weights_files_feed_the_optimizer() {
         lo <= f(&by_venue, "mpg_lost") + 1e-9 && f(&by_venue, "mpg_lost") <= hi + 1e-9,
         "{by_venue}"
     );
+    // The Parquet file carries the refits, so its interval is the venue's; the CSV carries
+    // the standard errors only, so its interval is drawn from them; weights typed in by
+    // hand have no interval at all (not one of zero width).
+    let mileage = |weights: &[&str]| {
+        let mut args = vec![
+            "mileage",
+            "--vehicle",
+            "psu-2010",
+            "--r3",
+            "0.5",
+            "--aa",
+            "14",
+        ];
+        args.extend_from_slice(weights);
+        json(&args)["mpg_lost_interval"].clone()
+    };
+    let venue = mileage(&["--venue", "discovery-green"]);
+    assert!(venue.is_array(), "{venue}");
+    assert_eq!(mileage(&["--weights", pq.to_str().unwrap()]), venue);
+    assert!(mileage(&["--weights", csv.to_str().unwrap()]).is_array());
+    let typed = dir.join("typed.csv");
+    std::fs::write(&typed, "radius_m,length_m\n20,30\n,900\n").unwrap();
+    assert!(mileage(&["--weights", typed.to_str().unwrap()]).is_null());
 }
 
 #[test]

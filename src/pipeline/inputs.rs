@@ -264,15 +264,15 @@ fn load_tire(path: &Path) -> Result<(String, PacejkaCornering), InputError> {
     ))
 }
 
-/// Loads turn weights from CSV (`radius_m,length_m`) or Parquet (the same columns),
+/// Loads turn weights from CSV (`radius_m,length_m`, optionally `radius_se_m`) or
+/// Parquet (the same columns, and the refits' weights a fitted course's file carries),
 /// chosen by the file's extension.
 pub fn load_weights(path: &Path) -> Result<Weights, InputError> {
     let is_parquet = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("parquet"));
     if is_parquet {
-        let rows = super::parquet::read_weights_parquet(path)?;
-        Weights::from_rows(rows).map_err(|e| invalid(path, e.to_string()))
+        super::parquet::read_weights_parquet(path)
     } else {
         Weights::from_csv(&read_text(path)?).map_err(|e| invalid(path, e.to_string()))
     }

@@ -3,11 +3,13 @@
 //! Schemas (units in the column names):
 //! * design surface: `r3_m`, `aa_deg`, `r2_m`, `value`, `lock_radius_m` (Float64; null
 //!   where the cell is not a buildable or admissible linkage);
-//! * turn weights (read): `radius_m` (Float64, null for a straight), `length_m` (Float64);
+//! * turn weights (read): `radius_m` (Float64, null for a straight), `length_m` (Float64),
+//!   optionally `radius_se_m` and the `replicates` metadata;
 //! * fitted segments and turn weights (written): the stage tables of `docs/cache.md`.
 
 use super::inputs::InputError;
 use crate::linkage::Surface;
+use crate::weights::Weights;
 use polars::prelude::*;
 use std::io::Cursor;
 use std::path::Path;
@@ -279,38 +281,70 @@ fn write_table(path: &Path, table: &Table) -> Result<(), InputError> {
     })
 }
 
-/// Reads `(radius_m, length_m)` rows from a Parquet weights file.
-pub fn read_weights_parquet(path: &Path) -> Result<Vec<(Option<f64>, f64)>, InputError> {
+/// Reads turn weights from a Parquet file: `radius_m` and `length_m`, and what
+/// `weights --out FILE.parquet` also writes, the optional `radius_se_m` column and
+/// `replicates` metadata (the refits' weights, for the mileage interval).
+pub fn read_weights_parquet(path: &Path) -> Result<Weights, InputError> {
+    let invalid = |message: String| InputError::Invalid {
+        path: path.to_path_buf(),
+        message,
+    };
     let file = std::fs::File::open(path).map_err(|source| InputError::Read {
         path: path.to_path_buf(),
         source,
     })?;
-    let df = ParquetReader::new(file)
-        .finish()
-        .map_err(|e| polars_error(path, e))?;
-    let column = |name: &str| -> Result<Vec<Option<f64>>, InputError> {
-        let c = df.column(name).map_err(|_| InputError::Invalid {
-            path: path.to_path_buf(),
-            message: format!("no column `{name}` (a weights file has radius_m, length_m)"),
-        })?;
+    let mut reader = ParquetReader::new(file);
+    let replicates = reader
+        .get_metadata()
+        .map_err(|e| polars_error(path, e))?
+        .key_value_metadata()
+        .iter()
+        .flatten()
+        .find(|kv| kv.key == "replicates")
+        .and_then(|kv| kv.value.clone());
+    let df = reader.finish().map_err(|e| polars_error(path, e))?;
+    let column = |name: &str| -> Result<Option<Vec<Option<f64>>>, InputError> {
+        let Ok(c) = df.column(name) else {
+            return Ok(None);
+        };
         let c = c
             .cast(&DataType::Float64)
             .map_err(|e| polars_error(path, e))?;
-        Ok(c.f64().map_err(|e| polars_error(path, e))?.iter().collect())
+        Ok(Some(
+            c.f64().map_err(|e| polars_error(path, e))?.iter().collect(),
+        ))
     };
-    let radius = column("radius_m")?;
-    let length = column("length_m")?;
-    radius
-        .into_iter()
+    let needed = |name: &str| {
+        column(name)?.ok_or_else(|| {
+            invalid(format!(
+                "no column `{name}` (a weights file has radius_m, length_m)"
+            ))
+        })
+    };
+    let radius = needed("radius_m")?;
+    let length = needed("length_m")?;
+    let se = column("radius_se_m")?.unwrap_or_else(|| vec![None; radius.len()]);
+    let rows = radius
+        .iter()
         .zip(length)
         .enumerate()
-        .map(|(i, (r, l))| {
-            l.map(|l| (r, l)).ok_or_else(|| InputError::Invalid {
-                path: path.to_path_buf(),
-                message: format!("row {}: length_m is null", i + 1),
-            })
+        .map(|(i, (&r, l))| {
+            l.map(|l| (r, l))
+                .ok_or_else(|| invalid(format!("row {}: length_m is null", i + 1)))
         })
-        .collect()
+        .collect::<Result<Vec<_>, _>>()?;
+    let ses = radius
+        .iter()
+        .zip(se)
+        .filter(|(r, _)| r.is_some())
+        .map(|(_, s)| s);
+    let replicates = replicates
+        .map_or(Ok(Vec::new()), |json| super::stages::replicates_from(&json))
+        .map_err(invalid)?;
+    Ok(Weights::from_rows(rows)
+        .map_err(|e| invalid(e.to_string()))?
+        .with_radius_se(ses)
+        .with_replicates(replicates))
 }
 
 fn polars_error(path: &Path, e: PolarsError) -> InputError {

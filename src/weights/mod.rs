@@ -135,12 +135,15 @@ impl Weights {
     }
 
     /// Parses the CSV layout `radius_m,length_m` (header required; an empty
-    /// `radius_m` is a straight).
+    /// `radius_m` is a straight), with an optional `radius_se_m` column (what
+    /// `weights --out FILE.csv` writes).
     pub fn from_csv(text: &str) -> Result<Self, WeightsError> {
         #[derive(serde::Deserialize)]
         struct Row {
             radius_m: Option<f64>,
             length_m: f64,
+            #[serde(default)]
+            radius_se_m: Option<f64>,
         }
         let mut reader = csv::ReaderBuilder::new()
             .trim(csv::Trim::All)
@@ -166,9 +169,14 @@ impl Weights {
         }
         let rows = reader
             .deserialize::<Row>()
-            .map(|r| r.map(|r| (r.radius_m, r.length_m)).map_err(csv_error))
-            .collect::<Result<Vec<_>, _>>()?;
-        Self::from_rows(rows)
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(csv_error)?;
+        let ses: Vec<Option<f64>> = rows
+            .iter()
+            .filter(|r| r.radius_m.is_some())
+            .map(|r| r.radius_se_m)
+            .collect();
+        Ok(Self::from_rows(rows.iter().map(|r| (r.radius_m, r.length_m)))?.with_radius_se(ses))
     }
 
     /// Weights of a fitted course: one turn per arc, with its radius's standard error;
