@@ -462,6 +462,32 @@ fn venue_add_copies_refuses_to_overwrite_and_writes_nothing_on_bad_input() {
 }
 
 #[test]
+fn a_smooth_surveys_refits_keep_its_turns_whole() {
+    // Silesia's CSV is a smooth survey: its vertices scatter 0.005 m about their
+    // neighbours' chords, but its fit leaves 0.46 m, the track's own departure from
+    // circles and clothoids. Refitted with 0.46 m of fresh noise, 7 of 32 refits cut a
+    // turn into a "straight" and an arc of 2–8 m (the track's tightest is 26 m), and the
+    // mileage interval ran 0.00–13 MPG around 0.26. The refits' noise is now capped at
+    // three times the measured noise.
+    let bytes = std::fs::read("tracks/silesia-ring/silesia_ring.csv").unwrap();
+    let course = ingest(&bytes, TraceFormat::ShellCsv, &IngestOptions::default()).unwrap();
+    let fitted = fit(&course, &FitOptions::default());
+    assert!(fitted.noise_m > 0.3, "the fit leaves {} m", fitted.noise_m);
+    assert_eq!(fitted.replicates.len(), 32);
+    let tightest = |f: &ackertrack::fit::FittedCourse| {
+        f.segments
+            .iter()
+            .filter(|s| s.kind == SegmentKind::Arc)
+            .filter_map(|s| s.radius_m)
+            .fold(f64::INFINITY, f64::min)
+    };
+    assert!(tightest(&fitted) > 20.0);
+    for (k, r) in fitted.replicates.iter().enumerate() {
+        assert!(tightest(r) > 15.0, "refit {k}: an arc of {} m", tightest(r));
+    }
+}
+
+#[test]
 fn synthetic_accuracy_holds_its_measured_floor() {
     // The figures `fit-accuracy` prints, on a small fixed sample: a regression guard on
     // the numbers reported for issue #3, not the goals (which are not all met).

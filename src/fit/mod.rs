@@ -245,6 +245,7 @@ fn working_noise(pts: &[[f64; 2]], user_sigma: f64) -> Working {
             sigma: user_sigma,
             keep: thin(pts, (10.0 * user_sigma).min(8.0)),
             logged: false,
+            measured: false,
         };
     }
     let mut dev: Vec<f64> = pts
@@ -273,6 +274,7 @@ fn working_noise(pts: &[[f64; 2]], user_sigma: f64) -> Working {
         sigma,
         keep,
         logged: evenly_spaced(&thinned),
+        measured: true,
     }
 }
 
@@ -292,6 +294,8 @@ struct Working {
     keep: Vec<usize>,
     /// Evenly spaced, as a logger spaces them.
     logged: bool,
+    /// `sigma` was measured from the trace (a dense trace), not taken from the user.
+    measured: bool,
 }
 
 /// Indices of a thinned polyline: vertices kept so that no kept edge is shorter than
@@ -360,11 +364,30 @@ struct Run {
 /// 96–100 %.
 pub const BOOTSTRAP_MAX_VERTICES: usize = 5000;
 
+/// The refits' noise is the lap's pooled residual, but at most this many times the
+/// noise a dense trace shows about its neighbours' chords (`working_noise`). Beyond
+/// that the residual is the curve's own departure from circles and clothoids, the same
+/// in every tracing, and noise of its size breaks real turns apart: Shell's Silesia
+/// survey shows 0.005 m and leaves 0.46 m, and at 0.46 m 7 of its 32 refits cut a
+/// turn into a "straight" and a 2–8 m arc, and its mileage interval ran 0.00–13 MPG
+/// around 0.26. On logged synthetic laps the pooled residual is 1.1 times the measured
+/// noise at the median and 4.6–12 times at the 90th percentile; capping it at 3 or 10
+/// times left their coverage within a point, and capping it at 1 cost 3–8 points.
+pub const REFIT_NOISE_MAX_RATIO: f64 = 3.0;
+
+/// The noise a dense trace shows, metres; `None` for a hand trace (its noise is the
+/// user's, not measurable from vertices metres apart).
+fn measured_noise(course: &Course, options: &FitOptions) -> Option<f64> {
+    let w = working_noise(&Work::new(course).pts, options.noise_m.max(1e-3));
+    w.measured.then_some(w.sigma)
+}
+
 /// Fits straights and arcs to a course.
 ///
 /// Each arc's standard error is the larger of the fit's own (analytic) one and the
 /// spread of its radius over [`FitOptions::bootstrap_replicates`] refits of the trace
-/// with fresh noise of the lap's pooled size ([`bootstrap`]): the analytic error holds
+/// with fresh noise of the lap's pooled size, at most [`REFIT_NOISE_MAX_RATIO`] times
+/// the noise a dense trace shows ([`bootstrap`]): the analytic error holds
 /// the segmentation fixed, and which vertices an arc gets, and whether its turn splits,
 /// hang on a vertex or two. The refits are kept in [`FittedCourse::replicates`] (the mileage interval
 /// reads their losses). The replicates' noise is seeded from the course, so a fit is
@@ -382,13 +405,11 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
             (h.rotate_left(5) ^ p[0].to_bits() ^ p[1].to_bits().rotate_left(32))
                 .wrapping_mul(0x100_0000_01B3)
         });
-    let refits = bootstrap::refits(
-        course,
-        options,
-        fitted.noise_m,
-        options.bootstrap_replicates,
-        seed,
-    );
+    let noise_m = match measured_noise(course, options) {
+        Some(sigma) => fitted.noise_m.min(REFIT_NOISE_MAX_RATIO * sigma),
+        None => fitted.noise_m,
+    };
+    let refits = bootstrap::refits(course, options, noise_m, options.bootstrap_replicates, seed);
     let sd = bootstrap::radius_sd(&fitted, &refits);
     for (seg, sd) in fitted.segments.iter_mut().zip(sd) {
         if let Some(sd) = sd {
@@ -406,6 +427,7 @@ fn fit_once(course: &Course, options: &FitOptions) -> FittedCourse {
         sigma,
         keep,
         logged,
+        ..
     } = working_noise(&w.pts, options.noise_m.max(1e-3));
     // A logged trace's straights would keep a vertex every few metres, each a chance for
     // noise to pass the turn test: simplify it as a person traces a map, keeping a vertex
