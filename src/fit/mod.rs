@@ -39,8 +39,10 @@
 //!    the variance of the choices the trace cannot settle: whether to split (and
 //!    where), whether the turn has transitions — each alternative's radius weighted by
 //!    its plausibility, as in Bayesian model averaging. The standard error is then
-//!    raised to the spread of the radius over refits of the trace with fresh noise,
-//!    where that is larger ([`bootstrap`]): which vertices an arc gets, and whether its
+//!    raised to the spread of the radius over refits of the trace with fresh noise (of
+//!    the lap's pooled residual, at most [`REFIT_NOISE_MAX_RATIO`] times the noise a
+//!    dense trace shows), where that is larger ([`bootstrap`]); the refits are kept for
+//!    the mileage interval. Which vertices an arc gets, and whether its
 //!    turn splits, hang on a vertex or two, and the analytic error holds them fixed
 //!    (traces of more than [`BOOTSTRAP_MAX_VERTICES`] are not refitted).
 //! 5. **Extents.** An arc runs between its tangent points on the neighbouring lines (or
