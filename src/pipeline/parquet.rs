@@ -333,17 +333,12 @@ pub fn read_weights_parquet(path: &Path) -> Result<Weights, InputError> {
                 .ok_or_else(|| invalid(format!("row {}: length_m is null", i + 1)))
         })
         .collect::<Result<Vec<_>, _>>()?;
-    let ses = radius
-        .iter()
-        .zip(se)
-        .filter(|(r, _)| r.is_some())
-        .map(|(_, s)| s);
     let replicates = replicates
         .map_or(Ok(Vec::new()), |json| super::stages::replicates_from(&json))
         .map_err(invalid)?;
     Ok(Weights::from_rows(rows)
+        .and_then(|w| w.with_row_radius_se(radius.iter().copied().zip(se)))
         .map_err(|e| invalid(e.to_string()))?
-        .with_radius_se(ses)
         .with_replicates(replicates))
 }
 

@@ -81,6 +81,14 @@ pub enum WeightsError {
         /// The rejected radius.
         radius_m: f64,
     },
+    /// A row's radius standard error is negative or not a number.
+    #[error("row {row}: radius_se_m {radius_se_m} must be a finite number >= 0 (or empty)")]
+    RadiusSe {
+        /// 1-based row number.
+        row: usize,
+        /// The rejected standard error.
+        radius_se_m: f64,
+    },
     /// Nothing to weight.
     #[error("the rows add up to no distance at all")]
     Empty,
@@ -171,12 +179,29 @@ impl Weights {
             .deserialize::<Row>()
             .collect::<Result<Vec<_>, _>>()
             .map_err(csv_error)?;
-        let ses: Vec<Option<f64>> = rows
-            .iter()
-            .filter(|r| r.radius_m.is_some())
-            .map(|r| r.radius_se_m)
-            .collect();
-        Ok(Self::from_rows(rows.iter().map(|r| (r.radius_m, r.length_m)))?.with_radius_se(ses))
+        let w = Self::from_rows(rows.iter().map(|r| (r.radius_m, r.length_m)))?;
+        w.with_row_radius_se(rows.iter().map(|r| (r.radius_m, r.radius_se_m)))
+    }
+
+    /// The same weights with the standard errors of `rows` (`(radius_m, radius_se_m)` in
+    /// the order [`Weights::from_rows`] took them, straights included), each checked.
+    pub fn with_row_radius_se(
+        self,
+        rows: impl IntoIterator<Item = (Option<f64>, Option<f64>)>,
+    ) -> Result<Self, WeightsError> {
+        let mut ses = Vec::new();
+        for (i, (radius, se)) in rows.into_iter().enumerate() {
+            if let Some(radius_se_m) = se.filter(|s| !(s.is_finite() && *s >= 0.0)) {
+                return Err(WeightsError::RadiusSe {
+                    row: i + 1,
+                    radius_se_m,
+                });
+            }
+            if radius.is_some() {
+                ses.push(se);
+            }
+        }
+        Ok(self.with_radius_se(ses))
     }
 
     /// Weights of a fitted course: one turn per arc, with its radius's standard error;
@@ -312,6 +337,19 @@ impl Weights {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_csvs_standard_errors_are_read_and_checked() {
+        let w =
+            Weights::from_csv("radius_m,length_m,radius_se_m\n10,30,1.5\n,60,\n50,10,\n").unwrap();
+        let ses: Vec<Option<f64>> = w.turns().iter().map(|t| t.radius_se_m).collect();
+        assert_eq!(ses, [Some(1.5), None]);
+        for bad in ["-1", "NaN", "inf"] {
+            let text = format!("radius_m,length_m,radius_se_m\n10,30,\n,60,\n50,10,{bad}\n");
+            let e = Weights::from_csv(&text).unwrap_err().to_string();
+            assert!(e.starts_with("row 3: radius_se_m"), "{e}");
+        }
+    }
 
     #[test]
     fn weights_sum_to_one() {
