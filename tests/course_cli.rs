@@ -516,12 +516,21 @@ fn logged_traces_hold_their_measured_floor() {
     // hand trace, these courses drew about a dozen phantom turns each and a mileage error
     // of about 200 %. Session 5: the mileage interval from the refits' losses holds the
     // true loss on 10 of 10 courses (8 when each radius was drawn from its standard error).
+    // With the moving average below: recall 91.6 %, median radius error 0.46 %, mileage
+    // error 4.6 %, SE coverage 90.8 %.
     use ackertrack::synthetic::{accuracy_of, Tracing};
     let a = accuracy_of(10, 0.1, 1, Tracing::Logged { spacing_m: 1.0 });
     assert!(a.recall >= 0.9, "{a:?}");
     assert!(a.phantoms <= 1, "{a:?}");
     assert!(a.radius_err.0 <= 0.01, "{a:?}");
-    assert!(a.mileage_err_median <= 0.09, "{a:?}");
+    assert!(a.mileage_err_median <= 0.07, "{a:?}");
     assert!(a.se_coverage >= 0.90, "{a:?}");
     assert!(a.mileage_interval_coverage >= 0.9, "{a:?}");
+    // At 0.5 m of noise a logged trace's turns are found on a moving average (session
+    // 5): recall 96.6 %, no phantoms, mileage error 5.5 % on this sample; without it,
+    // 84.1 %, 4 phantoms and 12.9 %.
+    let a = accuracy_of(10, 0.5, 1, Tracing::Logged { spacing_m: 1.0 });
+    assert!(a.recall >= 0.93, "{a:?}");
+    assert!(a.phantoms <= 1, "{a:?}");
+    assert!(a.mileage_err_median <= 0.08, "{a:?}");
 }

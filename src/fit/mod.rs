@@ -7,9 +7,11 @@
 //!    four noise deviations, or spaced as evenly as a logger spaces them — estimates its
 //!    own noise from the scatter of its vertices about their neighbours' chords and is
 //!    thinned to 5 m edges (`working_noise`). An evenly spaced (logged) one is then
-//!    simplified as a person traces a map: Ramer–Douglas–Peucker to four noise
-//!    deviations, so its straights keep a handful of vertices and its curves one every
-//!    √(8Rε) metres or so (`simplify`).
+//!    averaged over a window that balances the noise left against how far the average
+//!    cuts a 12 m turn (`smooth_for_turns`) and simplified as a person traces a map:
+//!    Ramer–Douglas–Peucker to four deviations of the noise left, so its straights keep
+//!    a handful of vertices and its curves one every √(8Rε) metres or so (`simplify`).
+//!    Turns are found on that; lines and circles are fitted to the trace itself.
 //! 2. **Turns.** At every vertex, the heading change. Windows of up to 13 vertices whose
 //!    total change exceeds `k` noise deviations of their two end edges (and which do not
 //!    span a straight drawn as one long chord) seed turns; runs of seeds of one sign grow
@@ -350,6 +352,51 @@ fn simplify(pts: &[[f64; 2]], eps_m: f64) -> Vec<usize> {
     (0..n).filter(|&k| keep[k]).collect()
 }
 
+/// The tightest turn a logged trace's moving average must keep sharp, metres: the
+/// tightest arc of the synthetic laps and of Eco-marathon street corners.
+pub const LOGGED_SMOOTH_RADIUS_M: f64 = 12.0;
+
+/// A logged trace's vertices averaged over a window of `L = (24·R·σ·√s)^(2/5)` metres
+/// (`s` the spacing, `R` = [`LOGGED_SMOOTH_RADIUS_M`], at most 21 vertices), and the
+/// noise left, `σ/√(vertices)`. On a turn of radius R the average moves inward by
+/// `L²/(24R)`, and the noise it leaves is `σ·√(s/L)`: the window sets the two equal. At
+/// a vertex a metre it averages 3 vertices at 0.1 m of noise and 5 at 0.5 m; at 5 m
+/// spacing and up to 1 m of noise, none (a 15 m window there cost the 0.1 m laps a point
+/// of recall and more than doubled their mileage error). Only turns are found on it;
+/// lines and circles are fitted to the trace itself.
+fn smooth_for_turns(pts: &[[f64; 2]], sigma: f64) -> (Vec<[f64; 2]>, f64) {
+    // Noise lengthens every edge: E|e|² = s² + 4σ² (both ends move, σ per coordinate).
+    let edges: Vec<f64> = pts.windows(2).map(|p| dist(p[0], p[1])).collect();
+    let mut sorted = edges.clone();
+    sorted.sort_by(f64::total_cmp);
+    let median = sorted[sorted.len() / 2];
+    let mean_square = edges.iter().map(|e| e * e).sum::<f64>() / edges.len() as f64;
+    let spacing = (mean_square - 4.0 * sigma * sigma)
+        .max(0.25 * median * median)
+        .sqrt();
+    let window_m = (24.0 * LOGGED_SMOOTH_RADIUS_M * sigma * spacing.sqrt()).powf(0.4);
+    let h = ((window_m / spacing - 1.0) / 2.0).floor().clamp(0.0, 10.0) as usize;
+    if h == 0 {
+        return (pts.to_vec(), sigma);
+    }
+    let n = pts.len();
+    let mut sum = vec![[0.0f64; 2]; n + 1];
+    for (i, p) in pts.iter().enumerate() {
+        sum[i + 1] = [sum[i][0] + p[0], sum[i][1] + p[1]];
+    }
+    let smoothed = (0..n)
+        .map(|i| {
+            let (a, b) = (i.saturating_sub(h), (i + h).min(n - 1));
+            let k = (b - a + 1) as f64;
+            [
+                (sum[b + 1][0] - sum[a][0]) / k,
+                (sum[b + 1][1] - sum[a][1]) / k,
+            ]
+        })
+        .collect();
+    (smoothed, sigma / ((2 * h + 1) as f64).sqrt())
+}
+
 /// A turn found on the working polyline: kept-vertex positions `first..=last`.
 #[derive(Clone, Copy, Debug)]
 struct Run {
@@ -437,16 +484,23 @@ fn fit_once(course: &Course, options: &FitOptions) -> FittedCourse {
     // deviations (a curve of radius R keeps one every √(8Rε) metres). A hand trace
     // keeps its own vertices: its turns' vertices are a few metres apart, and
     // simplifying them lost a turn in sixteen.
+    // A logged trace's vertices a metre or two apart each carry the full noise, and the
+    // simplification below keeps its extremes: find its turns on a moving average.
+    let (turn_pts, sigma_turn) = if logged {
+        smooth_for_turns(&w.pts, sigma)
+    } else {
+        (w.pts.clone(), sigma)
+    };
     let keep = if logged {
-        let thinned: Vec<[f64; 2]> = keep.iter().map(|&i| w.pts[i]).collect();
-        simplify(&thinned, LOGGED_SIMPLIFY_SIGMAS * sigma)
+        let thinned: Vec<[f64; 2]> = keep.iter().map(|&i| turn_pts[i]).collect();
+        simplify(&thinned, LOGGED_SIMPLIFY_SIGMAS * sigma_turn)
             .into_iter()
             .map(|i| keep[i])
             .collect()
     } else {
         keep
     };
-    let kp = |i: usize| w.pts[keep[i]];
+    let kp = |i: usize| turn_pts[keep[i]];
     let m = keep.len();
     // Heading changes at kept interior vertices.
     let head = |i: usize| {
@@ -464,7 +518,7 @@ fn fit_once(course: &Course, options: &FitOptions) -> FittedCourse {
         })
         .collect();
     let edge_len = |i: usize| dist(kp(i), kp(i + 1));
-    let runs = find_runs(&theta, &edge_len, sigma, options);
+    let runs = find_runs(&theta, &edge_len, sigma_turn, options);
 
     // Straights between runs: kept-vertex ranges, then lines through every original
     // vertex between the turns.

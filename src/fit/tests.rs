@@ -310,3 +310,37 @@ fn simplify_keeps_a_straights_ends_and_a_curves_shape() {
         }
     }
 }
+
+#[test]
+fn a_logged_traces_moving_average_leaves_less_noise_and_keeps_tight_turns() {
+    // A 30 m circle logged a vertex a metre, 0.5 m of noise.
+    let mut rng = crate::rng::Rng::new(3);
+    let (r, sigma) = (30.0, 0.5);
+    let n = (2.0 * PI * r) as usize;
+    let pts: Vec<[f64; 2]> = (0..n)
+        .map(|i| {
+            let a = i as f64 / r;
+            [
+                r * a.cos() + sigma * rng.normal(),
+                r * a.sin() + sigma * rng.normal(),
+            ]
+        })
+        .collect();
+    let (smoothed, left) = super::smooth_for_turns(&pts, sigma);
+    let vertices = (sigma / left).powi(2).round() as usize;
+    assert!(vertices >= 3 && vertices % 2 == 1, "{vertices} vertices");
+    let h = vertices / 2;
+    let off: Vec<f64> = smoothed[h..n - h]
+        .iter()
+        .map(|p| p[0].hypot(p[1]) - r)
+        .collect();
+    let mean = off.iter().sum::<f64>() / off.len() as f64;
+    let rms = (off.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / off.len() as f64).sqrt();
+    // The noise left is about σ/√k, and the average moves inward by about L²/(24R).
+    assert!(rms < 1.3 * left, "rms {rms} against {left}");
+    let window = vertices as f64;
+    assert!(
+        mean.abs() < window * window / (24.0 * r) + 0.1,
+        "shift {mean}"
+    );
+}
