@@ -357,13 +357,14 @@ fn simplify(pts: &[[f64; 2]], eps_m: f64) -> Vec<usize> {
 pub const LOGGED_SMOOTH_RADIUS_M: f64 = 12.0;
 
 /// A logged trace's vertices averaged over a window of `L = (24·R·σ·√s)^(2/5)` metres
-/// (`s` the spacing, `R` = [`LOGGED_SMOOTH_RADIUS_M`], at most 21 vertices), and the
-/// noise left, `σ/√(vertices)`. On a turn of radius R the average moves inward by
-/// `L²/(24R)`, and the noise it leaves is `σ·√(s/L)`: the window sets the two equal. At
-/// a vertex a metre it averages 3 vertices at 0.1 m of noise and 5 at 0.5 m; at 5 m
-/// spacing and up to 1 m of noise, none (a 15 m window there cost the 0.1 m laps a point
-/// of recall and more than doubled their mileage error). Only turns are found on it;
-/// lines and circles are fitted to the trace itself.
+/// (`s` the spacing, `R` = [`LOGGED_SMOOTH_RADIUS_M`]; the odd number of vertices
+/// nearest `L/s`, at most 21), and the noise left, `σ/√(vertices)`. On a turn of radius
+/// R the average moves inward by `L²/(24R)`, and the noise it leaves is `σ·√(s/L)`: the
+/// window sets the two equal. At a vertex a metre it averages 3 vertices at 0.1 m of
+/// noise and 5 at 0.5 and 1 m; at 5 m spacing, none at 0.1 and 0.5 m and 3 at 1 m (a
+/// 15 m window at 0.1 m cost those laps a point of recall and more than doubled their
+/// mileage error). Only turns are found on it; lines and circles are fitted to the trace
+/// itself.
 fn smooth_for_turns(pts: &[[f64; 2]], sigma: f64) -> (Vec<[f64; 2]>, f64) {
     // Noise lengthens every edge: E|e|² = s² + 4σ² (both ends move, σ per coordinate).
     let edges: Vec<f64> = pts.windows(2).map(|p| dist(p[0], p[1])).collect();
@@ -375,7 +376,7 @@ fn smooth_for_turns(pts: &[[f64; 2]], sigma: f64) -> (Vec<[f64; 2]>, f64) {
         .max(0.25 * median * median)
         .sqrt();
     let window_m = (24.0 * LOGGED_SMOOTH_RADIUS_M * sigma * spacing.sqrt()).powf(0.4);
-    let h = ((window_m / spacing - 1.0) / 2.0).floor().clamp(0.0, 10.0) as usize;
+    let h = ((window_m / spacing - 1.0) / 2.0).round().clamp(0.0, 10.0) as usize;
     if h == 0 {
         return (pts.to_vec(), sigma);
     }
