@@ -67,6 +67,7 @@ pub mod transition;
 
 use crate::course::{dist, Course};
 use circle::{geometric, taubin, Line};
+use std::borrow::Cow;
 use std::f64::consts::PI;
 
 /// How to fit.
@@ -425,13 +426,6 @@ pub const BOOTSTRAP_MAX_VERTICES: usize = 5000;
 /// times left their coverage within a point, and capping it at 1 cost 3–8 points.
 pub const REFIT_NOISE_MAX_RATIO: f64 = 3.0;
 
-/// The noise a dense trace shows, metres; `None` for a hand trace (its noise is the
-/// user's, not measurable from vertices metres apart).
-fn measured_noise(course: &Course, options: &FitOptions) -> Option<f64> {
-    let w = working_noise(&Work::new(course).pts, options.noise_m.max(1e-3));
-    w.measured.then_some(w.sigma)
-}
-
 /// Fits straights and arcs to a course.
 ///
 /// Each arc's standard error is the larger of the fit's own (analytic) one and the
@@ -444,7 +438,7 @@ fn measured_noise(course: &Course, options: &FitOptions) -> Option<f64> {
 /// reproducible. A trace of more than [`BOOTSTRAP_MAX_VERTICES`] keeps the analytic
 /// error and has no refits.
 pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
-    let mut fitted = fit_once(course, options);
+    let (mut fitted, measured_noise_m) = fit_measured(course, options);
     if course.points.len() > BOOTSTRAP_MAX_VERTICES || options.bootstrap_replicates < 2 {
         return fitted;
     }
@@ -455,7 +449,7 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
             (h.rotate_left(5) ^ p[0].to_bits() ^ p[1].to_bits().rotate_left(32))
                 .wrapping_mul(0x100_0000_01B3)
         });
-    let noise_m = match measured_noise(course, options) {
+    let noise_m = match measured_noise_m {
         Some(sigma) => fitted.noise_m.min(REFIT_NOISE_MAX_RATIO * sigma),
         None => fitted.noise_m,
     };
@@ -472,34 +466,36 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
 
 /// One fit, its standard errors the analytic ones.
 fn fit_once(course: &Course, options: &FitOptions) -> FittedCourse {
+    fit_measured(course, options).0
+}
+
+/// [`fit_once`], and the noise a dense trace showed (`None` for a hand trace, whose
+/// noise is the user's, not measurable from vertices metres apart).
+fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<f64>) {
     let w = Work::new(course);
     let Working {
         sigma,
         keep,
         logged,
-        ..
+        measured,
     } = working_noise(&w.pts, options.noise_m.max(1e-3));
-    // A logged trace's straights would keep a vertex every few metres, each a chance for
-    // noise to pass the turn test: simplify it as a person traces a map, keeping a vertex
-    // only where the line leaves the chord by more than LOGGED_SIMPLIFY_SIGMAS noise
-    // deviations (a curve of radius R keeps one every √(8Rε) metres). A hand trace
-    // keeps its own vertices: its turns' vertices are a few metres apart, and
-    // simplifying them lost a turn in sixteen.
-    // A logged trace's vertices a metre or two apart each carry the full noise, and the
-    // simplification below keeps its extremes: find its turns on a moving average.
-    let (turn_pts, sigma_turn) = if logged {
-        smooth_for_turns(&w.pts, sigma)
-    } else {
-        (w.pts.clone(), sigma)
-    };
-    let keep = if logged {
-        let thinned: Vec<[f64; 2]> = keep.iter().map(|&i| turn_pts[i]).collect();
-        simplify(&thinned, LOGGED_SIMPLIFY_SIGMAS * sigma_turn)
+    // A logged trace's vertices a metre or two apart each carry the full noise: find its
+    // turns on a moving average. Its straights would still keep a vertex every few
+    // metres, each a chance for noise to pass the turn test: simplify it as a person
+    // traces a map, keeping a vertex only where the line leaves the chord by more than
+    // LOGGED_SIMPLIFY_SIGMAS deviations of the noise left (a curve of radius R keeps one
+    // every √(8Rε) metres). A hand trace keeps its own vertices: its turns' vertices are
+    // a few metres apart, and simplifying them lost a turn in sixteen.
+    let (turn_pts, sigma_turn, keep) = if logged {
+        let (smoothed, sigma_left) = smooth_for_turns(&w.pts, sigma);
+        let thinned: Vec<[f64; 2]> = keep.iter().map(|&i| smoothed[i]).collect();
+        let kept = simplify(&thinned, LOGGED_SIMPLIFY_SIGMAS * sigma_left)
             .into_iter()
             .map(|i| keep[i])
-            .collect()
+            .collect();
+        (Cow::Owned(smoothed), sigma_left, kept)
     } else {
-        keep
+        (Cow::Borrowed(&w.pts[..]), sigma, keep)
     };
     let kp = |i: usize| turn_pts[keep[i]];
     let m = keep.len();
@@ -944,13 +940,14 @@ fn fit_once(course: &Course, options: &FitOptions) -> FittedCourse {
     for (i, s) in segments.iter_mut().enumerate() {
         s.index = i;
     }
-    FittedCourse {
+    let fitted = FittedCourse {
         length_m: w.length_m,
         closed: w.closed,
         segments,
         noise_m: pooled,
         replicates: Vec::new(),
-    }
+    };
+    (fitted, measured.then_some(sigma))
 }
 
 /// One circle of a turn split in parts: its points are `start..start + count` of the
