@@ -195,7 +195,7 @@ fn det3(a: &[[f64; 3]; 3]) -> f64 {
         + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
 }
 
-fn invert3(a: [[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
+pub(super) fn invert3(a: [[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
     let det = det3(&a);
     if !(det.abs() > 1e-300) || !det.is_finite() {
         return None;

@@ -33,7 +33,10 @@
 //!    significantly better than one (a χ² test on the fall in residuals, every vertex
 //!    of the turn counted) is split, and each part may split once more (`split_turn`):
 //!    compound turns of two or three radii, and turns the trace merged across a short
-//!    straight. A dense trace's turn is searched on about 16 of its points (each part
+//!    straight. A turn split in two is then refitted as one compound curve: two arcs
+//!    tangent to each other where they meet and each to its own line, three parameters
+//!    in all ([`twoarc`]), kept when it fits as well as the noise allows
+//!    (`join_pairs`). A dense trace's turn is searched on about 16 of its points (each part
 //!    then refitted to all of its own), and only when one circle misses by more than
 //!    the noise allows, and not when clothoid transitions passed their test. The
 //!    radius's standard error comes from the fit's covariance, scaled by the larger of
@@ -64,6 +67,7 @@
 pub mod bootstrap;
 pub mod circle;
 pub mod transition;
+pub mod twoarc;
 
 use crate::course::{dist, Course};
 use circle::{geometric, taubin, Line};
@@ -572,19 +576,6 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
     }
 
     // Arcs.
-    struct ArcFit {
-        circle: circle::Circle,
-        run: Run,
-        run_index: usize,
-        n_points: usize,
-        n_lines: usize,
-        s_in: f64,
-        s_out: f64,
-        /// Where the arc proper starts and ends, when clothoid transitions lead into it.
-        transition: Option<(f64, f64)>,
-        /// Variance of the radius from the choice of model, m² (see below).
-        model_var_m2: f64,
-    }
     let mut arcs: Vec<ArcFit> = Vec::new();
     let mut sq = 0.0;
     let mut dof = 0usize;
@@ -800,6 +791,7 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
     } else {
         sigma
     };
+    join_pairs(&mut arcs, &w, &keep, &runs, &lines, sigma);
     // Neighbouring arcs must not overlap.
     for k in 1..arcs.len() {
         if arcs[k - 1].s_out > arcs[k].s_in {
@@ -948,6 +940,106 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         replicates: Vec::new(),
     };
     (fitted, measured.then_some(sigma))
+}
+
+/// A fitted arc of a turn, on the working polyline, before it becomes a segment.
+struct ArcFit {
+    circle: circle::Circle,
+    run: Run,
+    run_index: usize,
+    n_points: usize,
+    n_lines: usize,
+    s_in: f64,
+    s_out: f64,
+    /// Where the arc proper starts and ends, when clothoid transitions lead into it.
+    transition: Option<(f64, f64)>,
+    /// Variance of the radius from the choice of model, m² (see `fit_measured`).
+    model_var_m2: f64,
+}
+
+/// Joins the two circles of a turn split in two into one fitted pair ([`twoarc`]) that
+/// meets with a common tangent. The split fits each circle to its own side of the
+/// vertex it chose, so the two radii trade against each other across a junction that a
+/// hand trace marks with a vertex or two (on synthetic laps at 0.5 m of noise the
+/// compound turns' share of the loss was 20 % off at the median, and 9 % too high). The
+/// pair replaces the circles when it fits the points as well as the noise allows (χ²
+/// within three standard deviations of its degrees of freedom).
+fn join_pairs(
+    arcs: &mut [ArcFit],
+    w: &Work,
+    keep: &[usize],
+    runs: &[Run],
+    lines: &[Option<StraightFit>],
+    sigma: f64,
+) {
+    let mut parts = vec![0usize; runs.len()];
+    for a in arcs.iter() {
+        parts[a.run_index] += 1;
+    }
+    let mut i = 0;
+    while i + 1 < arcs.len() {
+        let (a, b) = (&arcs[i], &arcs[i + 1]);
+        let k = a.run_index;
+        let (Some(entry), Some(exit)) = (lines[k], lines[k + 1]) else {
+            i += 1;
+            continue;
+        };
+        if b.run_index != k || parts[k] != 2 {
+            i += 1;
+            continue;
+        }
+        let run = &runs[k];
+        let (first, last) = (keep[run.first], keep[run.last]);
+        let (lo, hi) = (first.saturating_sub(1), (last + 1).min(w.pts.len() - 1));
+        let pts = &w.pts[lo..=hi];
+        let own = &w.pts[first..=last];
+        let pair = twoarc::Pair {
+            points: pts,
+            entry: orient(entry.line, own),
+            exit: orient(exit.line, own),
+            sign: run.sign,
+            turn_hint: run.turn,
+        };
+        // The guess: the first circle's extent and turn.
+        let u_in = transition::along(&pair.entry, run.sign);
+        let p_in = point_at(w, a.s_in);
+        let t0 = (p_in[0] - pts[0][0]) * u_in[0] + (p_in[1] - pts[0][1]) * u_in[1];
+        let l1 = (a.s_out - a.s_in).max(1.0);
+        let Some(fit) = pair.fit(t0, l1, run.sign * l1 / a.circle.radius_m) else {
+            i += 1;
+            continue;
+        };
+        let dof = pts.len().saturating_sub(3).max(1) as f64;
+        if fit.rss / (sigma * sigma) > dof + 3.0 * (2.0 * dof).sqrt() {
+            i += 1;
+            continue;
+        }
+        let rms = (fit.rss / pts.len() as f64).sqrt();
+        let ends = [
+            w.project(fit.arcs[0].from, lo, hi),
+            w.project(fit.arcs[0].to, lo, hi),
+            w.project(fit.arcs[1].to, lo, hi),
+        ];
+        for (j, arc) in fit.arcs.iter().enumerate() {
+            let mut unit_covariance = [[f64::NAN; 3]; 3];
+            unit_covariance[2][2] = arc.unit_var_m2;
+            let target = &mut arcs[i + j];
+            target.circle = circle::Circle {
+                centre: arc.centre,
+                radius_m: arc.radius_m,
+                rms_m: rms,
+                unit_covariance,
+            };
+            // The pair's residual is shared: its scatter is judged over all its points.
+            target.n_points = pts.len();
+            target.n_lines = 0;
+            target.s_in = ends[j];
+            target.s_out = ends[j + 1];
+            target.model_var_m2 = 0.0;
+            target.run.turn = arc.turn_rad;
+        }
+        i += 2;
+    }
 }
 
 /// One circle of a turn split in parts: its points are `start..start + count` of the

@@ -196,6 +196,29 @@ fn compound_turns_split_into_their_two_radii() {
 }
 
 #[test]
+fn a_split_turns_two_circles_meet_with_one_tangent() {
+    use crate::synthetic::Piece;
+    // The same compound corners. The loss goes as the bending ∫κ² ds, π/2 · (1/25 + 1/70)
+    // per corner. Two circles fitted each to its own side of the split vertex trade their
+    // radii across the junction (the median lap was 40 % off, the tight circle too tight
+    // over too long a stretch); joined with a common tangent, 5 %.
+    let corner = [Piece::Arc(25.0, PI / 2.0), Piece::Arc(70.0, PI / 2.0)];
+    let truth = 2.0 * PI / 2.0 * (1.0 / 25.0 + 1.0 / 70.0);
+    let mut errs: Vec<f64> = (1..=20)
+        .map(|seed| {
+            let bending: f64 = fitted_lap(2, &corner, 0.5, seed)
+                .iter()
+                .map(|a| a.length_m / a.radius_m.unwrap().powi(2))
+                .sum();
+            (bending / truth - 1.0).abs()
+        })
+        .collect();
+    errs.sort_by(f64::total_cmp);
+    let median = errs[errs.len() / 2];
+    assert!(median < 0.10, "median |bending error| {median:.4}");
+}
+
+#[test]
 fn plain_turns_stay_whole_and_their_intervals_hold_the_radius() {
     use crate::synthetic::Piece;
     let corner = [Piece::Arc(40.0, PI / 2.0)];

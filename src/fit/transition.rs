@@ -27,7 +27,7 @@ pub struct TransitionCurve {
 }
 
 /// Direction of travel along a line whose normal points to the turn's centre.
-fn along(l: &Line, sign: f64) -> [f64; 2] {
+pub(super) fn along(l: &Line, sign: f64) -> [f64; 2] {
     // For a left turn (sign > 0) the centre is on the left: travel is the normal turned
     // clockwise.
     if sign > 0.0 {
