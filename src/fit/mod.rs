@@ -991,10 +991,15 @@ fn join_pairs(
         let run = &runs[k];
         let (first, last) = (keep[run.first], keep[run.last]);
         let (lo, hi) = (first.saturating_sub(1), (last + 1).min(w.pts.len() - 1));
-        let pts = &w.pts[lo..=hi];
+        // A dense trace's turn is fitted on about 3 · SPLIT_POINTS of its points: the
+        // curve's three parameters show at that spacing (with 24 points the radius errors
+        // of logged laps at 0.5 m of noise grew by a tenth; with all of them the fit of a
+        // 4 000-vertex trace took three times as long).
+        let stride = (hi - lo + 1).div_ceil(3 * SPLIT_POINTS).max(1);
+        let pts: Vec<[f64; 2]> = w.pts[lo..=hi].iter().step_by(stride).copied().collect();
         let own = &w.pts[first..=last];
         let pair = twoarc::Pair {
-            points: pts,
+            points: &pts,
             entry: orient(entry.line, own),
             exit: orient(exit.line, own),
             sign: run.sign,
