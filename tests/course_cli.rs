@@ -496,12 +496,15 @@ fn synthetic_accuracy_holds_its_measured_floor() {
     // spread joined the standard error), mileage error 7.9 %. Session 5: mileage
     // intervals from the refits' losses hold the true loss on 20 of 20 courses, with a
     // median width of 87 % of the loss; drawing each radius from its standard error held
-    // it on 18, with a median width of 331 %.
+    // it on 18, with a median width of 331 %. Session 6: with a split turn refitted as one
+    // compound curve (two arcs with a common tangent), mileage error 5.9 % (7.9 % before),
+    // median radius error 5.3 %, SE coverage 95.1 %, mileage intervals holding the true
+    // loss on 19 of 20 courses with a median width of 84 %.
     let a = ackertrack::synthetic::accuracy(20, 0.5, 1);
     assert!(a.recall >= 0.93, "{a:?}");
     assert!(a.radius_err.0 <= 0.065, "{a:?}");
     assert!(a.se_coverage >= 0.92, "{a:?}");
-    assert!(a.mileage_err_median <= 0.10, "{a:?}");
+    assert!(a.mileage_err_median <= 0.07, "{a:?}");
     assert!(a.mileage_interval_coverage >= 0.95, "{a:?}");
     assert!(a.mileage_interval_width <= 1.5, "{a:?}");
 }
@@ -528,7 +531,8 @@ fn logged_traces_hold_their_measured_floor() {
     assert!(a.mileage_interval_coverage >= 0.9, "{a:?}");
     // At 0.5 m of noise a logged trace's turns are found on a moving average (session
     // 5): recall 96.6 %, no phantoms, mileage error 5.5 % on this sample; without it,
-    // 84.1 %, 4 phantoms and 12.9 %.
+    // 84.1 %, 4 phantoms and 12.9 %. Session 6, with compound pairs: 96.6 %, no phantoms,
+    // 7.0 % (over 100 courses the pairs lowered the error from 6.2 to 5.8 %).
     let a = accuracy_of(10, 0.5, 1, Tracing::Logged { spacing_m: 1.0 });
     assert!(a.recall >= 0.93, "{a:?}");
     assert!(a.phantoms <= 1, "{a:?}");
