@@ -499,7 +499,9 @@ fn synthetic_accuracy_holds_its_measured_floor() {
     // it on 18, with a median width of 331 %. Session 6: with a split turn refitted as one
     // compound curve (two arcs with a common tangent), mileage error 5.9 % (7.9 % before),
     // median radius error 5.3 %, SE coverage 95.1 %, mileage intervals holding the true
-    // loss on 19 of 20 courses with a median width of 84 %.
+    // loss on 19 of 20 courses with a median width of 84 %; with each turn's arcs turning
+    // no further than its lines, mileage error 5.6 %, intervals holding 20 of 20 with a
+    // median width of 54 %.
     let a = ackertrack::synthetic::accuracy(20, 0.5, 1);
     assert!(a.recall >= 0.93, "{a:?}");
     assert!(a.radius_err.0 <= 0.065, "{a:?}");

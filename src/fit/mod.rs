@@ -52,7 +52,9 @@
 //!    (traces of more than [`BOOTSTRAP_MAX_VERTICES`] are not refitted).
 //! 5. **Extents.** An arc runs between its tangent points on the neighbouring lines (or
 //!    the middle of the edge to a neighbouring arc); straights fill the rest, so the
-//!    segments' lengths add up to the course length exactly.
+//!    segments' lengths add up to the course length exactly. On a hand trace a turn's
+//!    arcs are then shortened, about their middles, until together they turn (length
+//!    over radius) no further than the turn's lines deflect (`clip_to_deflection`).
 //!
 //! 6. **Transitions.** A turn of 20–170° between two lines is also fitted as straight →
 //!    clothoid → arc → clothoid → straight (symmetric clothoids of length L, the lines
@@ -792,6 +794,9 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         sigma
     };
     join_pairs(&mut arcs, &w, &keep, &runs, &lines, sigma);
+    if !measured {
+        clip_to_deflection(&mut arcs, &w, &keep, &runs, &lines);
+    }
     // Neighbouring arcs must not overlap.
     for k in 1..arcs.len() {
         if arcs[k - 1].s_out > arcs[k].s_in {
@@ -940,6 +945,61 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         replicates: Vec::new(),
     };
     (fitted, measured.then_some(sigma))
+}
+
+/// Shortens the arcs of a turn that turn further than its lines deflect.
+///
+/// A circle of radius R over a length L turns L/R, and its share of the loss goes as
+/// L/R². A turn's arcs are placed between tangent points on its lines, and on a hand
+/// trace those can lie far apart along a chord: the fitted circle is then held to a
+/// stretch over which it would turn further than the two lines allow (on synthetic
+/// laps of four 90° corners, up to 400° a lap). Each such arc keeps its radius and
+/// centre of extent and is shortened in proportion, so the turn's arcs together turn
+/// as far as its lines deflect; straights take the rest. Hand traces only: a dense
+/// trace's polyline is lengthened by its noise everywhere alike (at a vertex a metre
+/// with 0.5 m of noise, by about 40 %), and shortening only its arcs would shift the
+/// weight to its straights.
+fn clip_to_deflection(
+    arcs: &mut [ArcFit],
+    w: &Work,
+    keep: &[usize],
+    runs: &[Run],
+    lines: &[Option<StraightFit>],
+) {
+    let mut i = 0;
+    while i < arcs.len() {
+        let k = arcs[i].run_index;
+        let end = i + arcs[i..].iter().take_while(|a| a.run_index == k).count();
+        let group = i..end;
+        i = end;
+        let run = &runs[k];
+        let (Some(en), Some(ex)) = (lines[k], lines[k + 1]) else {
+            continue;
+        };
+        if arcs[group.clone()].iter().any(|a| a.transition.is_some()) {
+            continue;
+        }
+        let own = &w.pts[keep[run.first]..=keep[run.last]];
+        let mut theta =
+            transition::deflection(&orient(en.line, own), &orient(ex.line, own), run.sign);
+        // A hairpin beyond 180°: the lines' deflection on the branch the turn is on.
+        while theta < run.turn.abs() - PI {
+            theta += 2.0 * PI;
+        }
+        let turned: f64 = arcs[group.clone()]
+            .iter()
+            .map(|a| (a.s_out - a.s_in) / a.circle.radius_m)
+            .sum();
+        if theta <= 0.0 || turned <= theta {
+            continue;
+        }
+        let keep_share = theta / turned;
+        for a in &mut arcs[group] {
+            let cut = 0.5 * (a.s_out - a.s_in) * (1.0 - keep_share);
+            a.s_in += cut;
+            a.s_out -= cut;
+        }
+    }
 }
 
 /// A fitted arc of a turn, on the working polyline, before it becomes a segment.

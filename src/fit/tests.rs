@@ -367,3 +367,22 @@ fn a_logged_traces_moving_average_leaves_less_noise_and_keeps_tight_turns() {
         "shift {mean}"
     );
 }
+
+#[test]
+fn a_turns_arcs_turn_no_further_than_its_lines() {
+    use crate::synthetic::Piece;
+    // Laps of four 90° corners of 20 m, hand-traced (a vertex every 6–18° of heading in
+    // the corners, every 30–300 m on the straights) with 0.5 m of noise. A circle held
+    // tangent to two lines turns as far as they deflect; over the lap, 360°.
+    let corner = [Piece::Arc(20.0, PI / 2.0)];
+    let mut worst = 0.0f64;
+    for seed in 1..=30 {
+        let turned: f64 = fitted_lap(4, &corner, 0.5, seed)
+            .iter()
+            .map(|a| a.length_m / a.radius_m.unwrap())
+            .sum();
+        worst = worst.max(turned.to_degrees());
+    }
+    // Without the shortening, up to 400.6°.
+    assert!(worst < 370.0, "a lap's arcs turned {worst:.1}°");
+}
