@@ -793,9 +793,15 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
     } else {
         sigma
     };
-    join_pairs(&mut arcs, &w, &keep, &runs, &lines, sigma);
+    let turns = Turns {
+        w: &w,
+        keep: &keep,
+        runs: &runs,
+        lines: &lines,
+    };
+    join_pairs(&mut arcs, &turns, sigma);
     if !measured {
-        clip_to_deflection(&mut arcs, &w, &keep, &runs, &lines);
+        clip_to_deflection(&mut arcs, &turns);
     }
     // Neighbouring arcs must not overlap.
     for k in 1..arcs.len() {
@@ -947,6 +953,25 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
     (fitted, measured.then_some(sigma))
 }
 
+/// The turns of a lap with what was fitted around them: the working polyline, the
+/// kept vertices, the runs and the lines between them (line `k` leads into run `k`).
+struct Turns<'a> {
+    w: &'a Work,
+    keep: &'a [usize],
+    runs: &'a [Run],
+    lines: &'a [Option<StraightFit>],
+}
+
+impl Turns<'_> {
+    /// Run `k`'s entry and exit lines, normals towards its centre; `None` without both.
+    fn oriented_lines(&self, k: usize) -> Option<(Line, Line)> {
+        let run = &self.runs[k];
+        let own = &self.w.pts[self.keep[run.first]..=self.keep[run.last]];
+        let (en, ex) = (self.lines[k]?, self.lines[k + 1]?);
+        Some((orient(en.line, own), orient(ex.line, own)))
+    }
+}
+
 /// Shortens the arcs of a turn that turn further than its lines deflect.
 ///
 /// A circle of radius R over a length L turns L/R, and its share of the loss goes as
@@ -959,29 +984,21 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
 /// trace's polyline is lengthened by its noise everywhere alike (at a vertex a metre
 /// with 0.5 m of noise, by about 40 %), and shortening only its arcs would shift the
 /// weight to its straights.
-fn clip_to_deflection(
-    arcs: &mut [ArcFit],
-    w: &Work,
-    keep: &[usize],
-    runs: &[Run],
-    lines: &[Option<StraightFit>],
-) {
+fn clip_to_deflection(arcs: &mut [ArcFit], turns: &Turns) {
     let mut i = 0;
     while i < arcs.len() {
         let k = arcs[i].run_index;
         let end = i + arcs[i..].iter().take_while(|a| a.run_index == k).count();
         let group = i..end;
         i = end;
-        let run = &runs[k];
-        let (Some(en), Some(ex)) = (lines[k], lines[k + 1]) else {
+        let run = &turns.runs[k];
+        let Some((entry, exit)) = turns.oriented_lines(k) else {
             continue;
         };
         if arcs[group.clone()].iter().any(|a| a.transition.is_some()) {
             continue;
         }
-        let own = &w.pts[keep[run.first]..=keep[run.last]];
-        let mut theta =
-            transition::deflection(&orient(en.line, own), &orient(ex.line, own), run.sign);
+        let mut theta = transition::deflection(&entry, &exit, run.sign);
         // A hairpin beyond 180°: the lines' deflection on the branch the turn is on.
         while theta < run.turn.abs() - PI {
             theta += 2.0 * PI;
@@ -1024,14 +1041,8 @@ struct ArcFit {
 /// compound turns' share of the loss was 20 % off at the median, and 9 % too high). The
 /// pair replaces the circles when it fits the points as well as the noise allows (χ²
 /// within three standard deviations of its degrees of freedom).
-fn join_pairs(
-    arcs: &mut [ArcFit],
-    w: &Work,
-    keep: &[usize],
-    runs: &[Run],
-    lines: &[Option<StraightFit>],
-    sigma: f64,
-) {
+fn join_pairs(arcs: &mut [ArcFit], turns: &Turns, sigma: f64) {
+    let Turns { w, keep, runs, .. } = *turns;
     let mut parts = vec![0usize; runs.len()];
     for a in arcs.iter() {
         parts[a.run_index] += 1;
@@ -1040,7 +1051,7 @@ fn join_pairs(
     while i + 1 < arcs.len() {
         let (a, b) = (&arcs[i], &arcs[i + 1]);
         let k = a.run_index;
-        let (Some(entry), Some(exit)) = (lines[k], lines[k + 1]) else {
+        let Some((entry, exit)) = turns.oriented_lines(k) else {
             i += 1;
             continue;
         };
@@ -1057,11 +1068,10 @@ fn join_pairs(
         // 4 000-vertex trace took three times as long).
         let stride = (hi - lo + 1).div_ceil(3 * SPLIT_POINTS).max(1);
         let pts: Vec<[f64; 2]> = w.pts[lo..=hi].iter().step_by(stride).copied().collect();
-        let own = &w.pts[first..=last];
         let pair = twoarc::Pair {
             points: &pts,
-            entry: orient(entry.line, own),
-            exit: orient(exit.line, own),
+            entry,
+            exit,
             sign: run.sign,
             turn_hint: run.turn,
         };
