@@ -998,11 +998,7 @@ fn clip_to_deflection(arcs: &mut [ArcFit], turns: &Turns) {
         if arcs[group.clone()].iter().any(|a| a.transition.is_some()) {
             continue;
         }
-        let mut theta = transition::deflection(&entry, &exit, run.sign);
-        // A hairpin beyond 180°: the lines' deflection on the branch the turn is on.
-        while theta < run.turn.abs() - PI {
-            theta += 2.0 * PI;
-        }
+        let theta = transition::deflection_near(&entry, &exit, run.sign, run.turn.abs());
         let turned: f64 = arcs[group.clone()]
             .iter()
             .map(|a| (a.s_out - a.s_in) / a.circle.radius_m)
@@ -1051,14 +1047,14 @@ fn join_pairs(arcs: &mut [ArcFit], turns: &Turns, sigma: f64) {
     while i + 1 < arcs.len() {
         let (a, b) = (&arcs[i], &arcs[i + 1]);
         let k = a.run_index;
-        let Some((entry, exit)) = turns.oriented_lines(k) else {
-            i += 1;
-            continue;
-        };
         if b.run_index != k || parts[k] != 2 {
             i += 1;
             continue;
         }
+        let Some((entry, exit)) = turns.oriented_lines(k) else {
+            i += 1;
+            continue;
+        };
         let run = &runs[k];
         let (first, last) = (keep[run.first], keep[run.last]);
         let (lo, hi) = (first.saturating_sub(1), (last + 1).min(w.pts.len() - 1));
@@ -1084,8 +1080,7 @@ fn join_pairs(arcs: &mut [ArcFit], turns: &Turns, sigma: f64) {
             i += 1;
             continue;
         };
-        let dof = pts.len().saturating_sub(3).max(1) as f64;
-        if fit.rss / (sigma * sigma) > dof + 3.0 * (2.0 * dof).sqrt() {
+        if !within_noise(fit.rss, sigma, pts.len().saturating_sub(3).max(1)) {
             i += 1;
             continue;
         }
@@ -1154,10 +1149,9 @@ fn split_sampled(
     if stride == 1 {
         return split_turn(pts, entry, exit, one, sigma, SPLIT_DEPTH);
     }
-    // A dense turn that one circle fits as well as noise allows (χ² within three
-    // standard deviations of its degrees of freedom) has nothing for a split to explain.
-    let dof = (pts.len() - 3) as f64;
-    if circle_rss(pts, one) / (sigma * sigma) <= dof + 3.0 * (2.0 * dof).sqrt() {
+    // A dense turn that one circle fits as well as noise allows has nothing for a split
+    // to explain.
+    if within_noise(circle_rss(pts, one), sigma, pts.len() - 3) {
         return (None, 0.0);
     }
     let sample: Vec<[f64; 2]> = pts.iter().step_by(stride).copied().collect();
@@ -1189,6 +1183,13 @@ fn split_sampled(
         })
         .collect();
     (Some(refitted), declined)
+}
+
+/// Whether a residual sum of squares is what noise of `sigma` leaves over `dof` degrees
+/// of freedom: χ² within three of its standard deviations (√(2·dof)) of its mean.
+fn within_noise(rss: f64, sigma: f64, dof: usize) -> bool {
+    let dof = dof as f64;
+    rss / (sigma * sigma) <= dof + 3.0 * (2.0 * dof).sqrt()
 }
 
 /// Residual sum of squares of points about a circle.

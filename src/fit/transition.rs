@@ -175,6 +175,13 @@ pub fn deflection(entry: &Line, exit: &Line, sign: f64) -> f64 {
     sign * (a[0] * b[1] - a[1] * b[0]).atan2(a[0] * b[0] + a[1] * b[1])
 }
 
+/// [`deflection`] on the branch nearest `turn` (radians, positive the expected way): the
+/// lines of a hairpin beyond 180° deflect by more than half a revolution.
+pub fn deflection_near(entry: &Line, exit: &Line, sign: f64, turn: f64) -> f64 {
+    let d = deflection(entry, exit, sign);
+    d + 2.0 * std::f64::consts::PI * ((turn - d) / (2.0 * std::f64::consts::PI)).round()
+}
+
 /// A traced turn between its two fitted lines: what the transition curve is fitted to.
 #[derive(Clone, Copy, Debug)]
 pub struct Bend<'a> {

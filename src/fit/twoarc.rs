@@ -12,7 +12,7 @@
 //! with a common tangent, the junction is where the geometry says it is.
 
 use super::circle::{invert3, Line};
-use super::transition::along;
+use super::transition::{along, deflection_near};
 use std::f64::consts::PI;
 
 /// One arc of a fitted pair.
@@ -86,9 +86,8 @@ fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
 impl Pair<'_> {
     /// The lines' signed deflection, unwrapped to the branch nearest the hint.
     fn deflection(&self) -> f64 {
-        let (a, b) = (along(&self.entry, self.sign), along(&self.exit, self.sign));
-        let d = (a[0] * b[1] - a[1] * b[0]).atan2(dot(a, b));
-        d + 2.0 * PI * ((self.turn_hint - d) / (2.0 * PI)).round()
+        let turn = self.sign * self.turn_hint;
+        self.sign * deflection_near(&self.entry, &self.exit, self.sign, turn)
     }
 
     /// The foot of the first point on the entry line: where `t` is measured from.
