@@ -190,12 +190,17 @@ impl Pair<'_> {
         best
     }
 
+    /// Each point's signed distance from `path`.
+    fn residuals(&self, path: &Path) -> Vec<f64> {
+        self.points
+            .iter()
+            .map(|&q| Self::residual(path, q))
+            .collect()
+    }
+
     fn rss(&self, x: [f64; 3]) -> f64 {
         self.path(x).map_or(f64::INFINITY, |p| {
-            self.points
-                .iter()
-                .map(|&q| Self::residual(&p, q).powi(2))
-                .sum()
+            self.residuals(&p).iter().map(|r| r.powi(2)).sum()
         })
     }
 
@@ -207,16 +212,15 @@ impl Pair<'_> {
         let steps = [0.1 * l1.abs() + 1.0, 0.2, 0.15 * phi1.abs() + 0.02];
         let x = nelder_mead(|x| self.rss(x), x0, steps, 1000)?;
         let path = self.path(x)?;
-        let rss = self.rss(x);
+        let r0 = self.residuals(&path);
+        let rss = r0.iter().map(|r| r.powi(2)).sum();
         // Unit covariance of (t, ln L1, φ1) from the residuals' Jacobian, and the radii's
         // variances through their own gradients.
         let h = [1e-4 * (1.0 + l1), 1e-5, 1e-6];
         let at = |x: [f64; 3]| -> Option<(Vec<f64>, [f64; 2])> {
             let p = self.path(x)?;
-            let res = self.points.iter().map(|&q| Self::residual(&p, q)).collect();
-            Some((res, [p.arcs[0].radius_m, p.arcs[1].radius_m]))
+            Some((self.residuals(&p), [p.arcs[0].radius_m, p.arcs[1].radius_m]))
         };
-        let (r0, _) = at(x)?;
         let mut jac = vec![[0.0; 3]; r0.len()];
         let mut grad = [[0.0; 3]; 2];
         for j in 0..3 {
