@@ -629,20 +629,21 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         let last = keep[run.last];
         let lo_edge = first.saturating_sub(3);
         let hi_edge = (last + 3).min(w.pts.len() - 1);
-        let foot = |l: &Line| {
-            let e = l.n[0] * circle.centre[0] + l.n[1] * circle.centre[1] - l.d;
-            [circle.centre[0] - e * l.n[0], circle.centre[1] - e * l.n[1]]
+        let foot = |c: &circle::Circle, l: &Line| {
+            let e = l.n[0] * c.centre[0] + l.n[1] * c.centre[1] - l.d;
+            [c.centre[0] - e * l.n[0], c.centre[1] - e * l.n[1]]
         };
-        let s_in = match &entry {
-            Some(l) => w.project(foot(l), lo_edge, last + 1),
+        let start_of = |c: &circle::Circle| match &entry {
+            Some(l) => w.project(foot(c, l), lo_edge, last + 1),
             None if first > 0 => 0.5 * (w.s[first - 1] + w.s[first]),
             None => 0.0,
         };
-        let s_out = match &exit {
-            Some(l) => w.project(foot(l), first, hi_edge),
+        let end_of = |c: &circle::Circle| match &exit {
+            Some(l) => w.project(foot(c, l), first, hi_edge),
             None if last + 1 < w.pts.len() => 0.5 * (w.s[last] + w.s[last + 1]),
             None => w.length_m,
         };
+        let (s_in, s_out) = (start_of(&circle), end_of(&circle));
         // Clothoid transitions, where they explain the turn significantly better.
         let mut transition_fit: Option<(ArcFit, f64)> = None;
         // Whether a turn has clothoid transitions is often undecidable from a hand trace
@@ -738,10 +739,14 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         if let Some((parts, lo)) = split {
             let total: usize = parts.iter().map(|p| p.count).sum();
             let last = parts.len() - 1;
-            let mut a = s_in;
+            // The outer ends are where the outer circles meet their lines, not where the
+            // single circle the split rejected would (on corners of 20, 50 and 120 m,
+            // 24 m off at the median; on a 311° turn merged across a straight, 140 m
+            // before its first vertex).
+            let mut a = start_of(&parts[0].circle);
             for (i, part) in parts.iter().enumerate() {
                 let b = if i == last {
-                    s_out
+                    end_of(&part.circle)
                 } else {
                     let q = lo + part.start + part.count;
                     0.5 * (w.s[q - 1] + w.s[q])

@@ -386,3 +386,59 @@ fn a_turns_arcs_turn_no_further_than_its_lines() {
     // Without the shortening, up to 400.6°.
     assert!(worst < 370.0, "a lap's arcs turned {worst:.1}°");
 }
+
+#[test]
+fn a_split_turn_begins_and_ends_where_its_outer_circles_meet_the_lines() {
+    use crate::synthetic::Piece;
+    // Corners of three radii (20, 50 and 120 m, 30° each), which split into three or
+    // more circles, or into two that the compound pair does not take. Where the outer
+    // ends were the tangent points of the single circle the split rejected, the ends
+    // were 23.9 m off at the median (p90 36.2 m); now 5.4 m (11.3 m).
+    let corner = [
+        Piece::Arc(20.0, PI / 6.0),
+        Piece::Arc(50.0, PI / 6.0),
+        Piece::Arc(120.0, PI / 6.0),
+    ];
+    let arc_m = (20.0 + 50.0 + 120.0) * PI / 6.0;
+    let lap_m = 4.0 * (200.0 + arc_m);
+    let mut errs = Vec::new();
+    for seed in 1..=20 {
+        let syn =
+            crate::synthetic::trace(corner_lap(4, &corner), 0.5, &mut crate::rng::Rng::new(seed));
+        let c = course(syn.trace_xy.clone(), true);
+        let f = fit(
+            &c,
+            &FitOptions {
+                noise_m: 0.5,
+                ..FitOptions::default()
+            },
+        );
+        // Distances along the trace's chords are a little shorter than along the lap.
+        let scale = c.length_m / lap_m;
+        for k in 0..4 {
+            let s_in = (200.0 + k as f64 * (200.0 + arc_m)) * scale;
+            let s_out = s_in + arc_m * scale;
+            let own: Vec<&Segment> = f
+                .segments
+                .iter()
+                .filter(|s| {
+                    s.kind == SegmentKind::Arc
+                        && s.end_m > s_in - 100.0
+                        && s.start_m < s_out + 100.0
+                })
+                .collect();
+            let (Some(first), Some(last)) = (own.first(), own.last()) else {
+                continue;
+            };
+            errs.push((first.start_m - s_in).abs().max((last.end_m - s_out).abs()));
+        }
+    }
+    errs.sort_by(f64::total_cmp);
+    let (median, p90) = (errs[errs.len() / 2], errs[errs.len() * 9 / 10]);
+    eprintln!(
+        "corners {} median {median:.1} m, p90 {p90:.1} m",
+        errs.len()
+    );
+    assert!(errs.len() >= 70, "corners found: {}", errs.len());
+    assert!(median < 10.0, "median {median:.1} m");
+}
