@@ -1363,6 +1363,15 @@ fn point_at(w: &Work, s: f64) -> [f64; 2] {
     [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]
 }
 
+/// How many of its own heading deviations a vertex between two runs of one sign may
+/// turn short of their curvature and still be bridged as one turn (see `find_runs`).
+/// Measured on 600 synthetic hand-traced laps (`fit-accuracy --courses 300`, seeds 7
+/// and 11): at 0.5 m of noise, 8 cut the phantom turns from 71 to 59. 5 did as well,
+/// but the refits of a plain 40 m corner then split it more often, and their spread
+/// doubled (`the_bootstrap_spread_matches_the_analytic_error_...`); 3 also raised
+/// the median mileage error at 2 m of noise from 16 % to 18.5 %.
+const BRIDGE_SHORTFALL_SIGMAS: f64 = 8.0;
+
 /// Turns on the thinned polyline. A single vertex's heading change is too noisy to
 /// judge when its edges are short (1 m of noise on 6 m edges is ±18°), but the heading
 /// change over a window of vertices only carries the noise of the window's two end
@@ -1379,8 +1388,10 @@ fn point_at(w: &Work, s: f64) -> [f64; 2] {
 ///    and the shallow ends of transitions) and either by more than twice their own
 ///    noise or across an edge no longer than the run's own;
 /// 3. runs of one sign separated by one or two vertices whose edges are no longer than
-///    the runs' own, and which undo less than half of their turning, are one turn
-///    (noise flipped those vertices);
+///    the runs' own, which undo less than half of their turning, and which each turn
+///    no less than the runs' curvature predicts, short of [`BRIDGE_SHORTFALL_SIGMAS`]
+///    of their own noise, are one turn (noise flipped those vertices; one that turns
+///    less is a vertex on a straight between two turns);
 /// 4. a run is kept when its total change is at least `min_turn_deg`.
 fn find_runs(
     theta: &[f64],
@@ -1507,7 +1518,19 @@ fn find_runs(
             .iter()
             .chain(&theta[r.first..=r.last])
             .sum();
-        prev.sign == r.sign && gap <= 2 && short && gap_turn.abs() < 0.5 * both.abs()
+        // A vertex inside an arc of curvature κ turns κ times the mean of its edges. A gap
+        // vertex that turns significantly less (by BRIDGE_SHORTFALL_SIGMAS of its own
+        // heading noise) lies on a straight between two turns, not on a turn whose
+        // vertex the noise flipped.
+        let share = |i: usize| 0.5 * (edge_len(i - 1) + edge_len(i));
+        let span: f64 = (prev.first..=prev.last)
+            .chain(r.first..=r.last)
+            .map(share)
+            .sum();
+        let kappa = both.abs() / span;
+        let on_the_arc = (prev.last + 1..r.first)
+            .all(|g| kappa * share(g) - theta[g] * prev.sign < BRIDGE_SHORTFALL_SIGMAS * own_sd(g));
+        prev.sign == r.sign && gap <= 2 && short && gap_turn.abs() < 0.5 * both.abs() && on_the_arc
     };
     let mut merged: Vec<Run> = Vec::new();
     for r in runs {

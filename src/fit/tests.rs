@@ -442,3 +442,17 @@ fn a_split_turn_begins_and_ends_where_its_outer_circles_meet_the_lines() {
     assert!(errs.len() >= 70, "corners found: {}", errs.len());
     assert!(median < 10.0, "median {median:.1} m");
 }
+
+#[test]
+fn a_vertex_that_turns_like_a_straight_is_no_bridge_between_two_turns() {
+    // Two runs of three vertices turning 0.2 rad each, one vertex between them. With
+    // 60 m edges (an arc of 300 m), a vertex that turns nothing lies on a 120 m straight:
+    // its heading noise at 0.5 m is 0.017 rad, where the arc would turn it 0.2. With
+    // 8 m edges (an arc of 40 m), its noise is 0.125 rad and the same vertex is a flipped
+    // vertex of one turn.
+    let theta = [0.0, 0.2, 0.2, 0.2, -0.01, 0.2, 0.2, 0.2, 0.0];
+    for (edge_m, turns) in [(60.0, 2), (8.0, 1)] {
+        let runs = find_runs(&theta, &|_| edge_m, 0.5, &FitOptions::default());
+        assert_eq!(runs.len(), turns, "{edge_m} m edges: {runs:?}");
+    }
+}
