@@ -254,6 +254,9 @@ fn close(mut pieces: Vec<Piece>) -> Option<Vec<Piece>> {
     Some(pieces)
 }
 
+/// Rows of the true distance table per transition.
+const TRANSITION_ROWS: usize = 16;
+
 /// The true arcs of a course, and its `(radius or None, length)` distance table with
 /// transitions split finely.
 #[allow(clippy::type_complexity)]
@@ -274,9 +277,10 @@ fn truth(pieces: &[Piece], samples: &[Sample]) -> (Vec<TrueArc>, Vec<(Option<f64
                 true_rows.push((Some(r), r * t.abs()));
             }
             Piece::Transition(l, a, b) => {
-                for j in 0..16 {
-                    let k = (a + (b - a) * (j as f64 + 0.5) / 16.0).abs();
-                    true_rows.push(((k > 1e-9).then(|| 1.0 / k), l / 16.0));
+                let n = TRANSITION_ROWS as f64;
+                for j in 0..TRANSITION_ROWS {
+                    let k = (a + (b - a) * (j as f64 + 0.5) / n).abs();
+                    true_rows.push(((k > 1e-9).then(|| 1.0 / k), l / n));
                 }
             }
         }
@@ -440,6 +444,8 @@ pub struct Accuracy {
     pub se_coverage: f64,
     /// Median over courses of |mileage loss from the fit − from the truth| / truth.
     pub mileage_err_median: f64,
+    /// The same for the oracle's weights ([`oracle_rows`]).
+    pub oracle_mileage_err_median: f64,
     /// Share of courses whose 95 % mileage interval holds the true loss.
     pub mileage_interval_coverage: f64,
     /// Median over courses of the mileage interval's width over the fitted loss.
@@ -452,6 +458,39 @@ fn quantile(v: &mut [f64], q: f64) -> f64 {
     }
     v.sort_by(f64::total_cmp);
     v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+/// The distance table an oracle would give: each true arc at the radius of a geometric
+/// circle fit to the traced vertices sampled on it, over its true turn (a length of
+/// turn × radius, as a fit held tangent to its lines gives), and every transition and
+/// straight as it truly is. An arc with fewer than three vertices, which no circle fit
+/// can take, keeps its true radius. It is a generous benchmark: told which vertices
+/// belong to each arc and how far each arc turns, it knows more than any fit of the
+/// trace can.
+pub fn oracle_rows(c: &SyntheticCourse) -> Vec<(Option<f64>, f64)> {
+    let mut rows = Vec::with_capacity(c.true_rows.len());
+    let mut true_rows = c.true_rows.iter();
+    for (i, piece) in c.pieces.iter().enumerate() {
+        match *piece {
+            Piece::Arc(r, t) => {
+                let pts: Vec<[f64; 2]> = c
+                    .trace_xy
+                    .iter()
+                    .zip(&c.trace_piece)
+                    .filter(|(_, &p)| p == i)
+                    .map(|(q, _)| *q)
+                    .collect();
+                let radius = circle::taubin(&pts)
+                    .and_then(|start| circle::geometric(&pts, &[], start))
+                    .map_or(r, |fit| fit.radius_m);
+                rows.push((Some(radius), radius * t.abs()));
+                true_rows.next();
+            }
+            Piece::Straight(_) => rows.extend(true_rows.next()),
+            Piece::Transition(..) => rows.extend(true_rows.by_ref().take(TRANSITION_ROWS)),
+        }
+    }
+    rows
 }
 
 /// How the synthetic courses are traced.
@@ -485,6 +524,7 @@ pub fn accuracy_of(courses: usize, noise_m: f64, seed: u64, tracing: Tracing) ->
     let (mut errs, mut common_ours, mut common_oracle) = (Vec::new(), Vec::new(), Vec::new());
     let (mut arcs_total, mut found, mut phantoms, mut covered) = (0usize, 0usize, 0usize, 0usize);
     let (mut mileage_errs, mut interval_hits, mut widths) = (Vec::new(), 0usize, Vec::new());
+    let mut oracle_mileage_errs = Vec::new();
     for k in 0..courses {
         let pieces = random_pieces(&mut rng);
         let syn = match tracing {
@@ -586,6 +626,10 @@ pub fn accuracy_of(courses: usize, noise_m: f64, seed: u64, tracing: Tracing) ->
             mileage_loss(&chassis, &linkage, &est, &energy, LossModel::Paper),
         ) {
             mileage_errs.push((e.mpg_lost - t.mpg_lost).abs() / t.mpg_lost);
+            let oracle = Weights::from_rows(oracle_rows(&syn)).expect("oracle weights");
+            if let Ok(o) = mileage_loss(&chassis, &linkage, &oracle, &energy, LossModel::Paper) {
+                oracle_mileage_errs.push((o.mpg_lost - t.mpg_lost).abs() / t.mpg_lost);
+            }
             if let Some((lo, hi)) = loss_interval(
                 &chassis,
                 &linkage,
@@ -619,6 +663,7 @@ pub fn accuracy_of(courses: usize, noise_m: f64, seed: u64, tracing: Tracing) ->
         ),
         se_coverage: covered as f64 / found.max(1) as f64,
         mileage_err_median: quantile(&mut mileage_errs, 0.5),
+        oracle_mileage_err_median: quantile(&mut oracle_mileage_errs, 0.5),
         mileage_interval_coverage: interval_hits as f64 / n_mileage as f64,
         mileage_interval_width: quantile(&mut widths, 0.5),
     }
@@ -637,6 +682,26 @@ mod tests {
             let end = s.last().unwrap();
             assert!(end.p[0].hypot(end.p[1]) < 1e-6 * 1e4, "{:?}", end.p);
             assert!((end.heading - 2.0 * PI).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn the_oracle_without_noise_gives_the_true_table() {
+        let mut rng = Rng::new(5);
+        for _ in 0..10 {
+            let c = trace(random_pieces(&mut rng), 1e-6, &mut rng);
+            let oracle = oracle_rows(&c);
+            assert_eq!(oracle.len(), c.true_rows.len());
+            for (o, t) in oracle.iter().zip(&c.true_rows) {
+                match (o.0, t.0) {
+                    (Some(ro), Some(rt)) => {
+                        assert!((ro / rt - 1.0).abs() < 1e-4, "{ro} against {rt}");
+                        assert!((o.1 / t.1 - 1.0).abs() < 1e-4, "{} against {}", o.1, t.1);
+                    }
+                    (None, None) => assert_eq!(o.1, t.1),
+                    _ => panic!("{o:?} against {t:?}"),
+                }
+            }
         }
     }
 }

@@ -20,6 +20,7 @@ pub struct AccuracyRow {
     pub oracle_radius_err_p90_pct: f64,
     pub se95_coverage_pct: f64,
     pub mileage_err_median_pct: f64,
+    pub oracle_mileage_err_median_pct: f64,
     pub mileage_interval_coverage_pct: f64,
     pub mileage_interval_width_median_pct: f64,
 }
@@ -46,6 +47,7 @@ impl From<Accuracy> for AccuracyRow {
             oracle_radius_err_p90_pct: 100.0 * a.oracle_err.1,
             se95_coverage_pct: 100.0 * a.se_coverage,
             mileage_err_median_pct: 100.0 * a.mileage_err_median,
+            oracle_mileage_err_median_pct: 100.0 * a.oracle_mileage_err_median,
             mileage_interval_coverage_pct: 100.0 * a.mileage_interval_coverage,
             mileage_interval_width_median_pct: 100.0 * a.mileage_interval_width,
         }
@@ -72,6 +74,7 @@ impl Render for AccuracyOut {
                 "oracle_p90%",
                 "se95_cov%",
                 "mpg_err_med%",
+                "oracle_mpg_med%",
                 "mpg_int_cov%",
                 "mpg_int_width%",
             ],
@@ -92,6 +95,7 @@ impl Render for AccuracyOut {
                         format!("{:.2}", r.oracle_radius_err_p90_pct),
                         format!("{:.1}", r.se95_coverage_pct),
                         format!("{:.2}", r.mileage_err_median_pct),
+                        format!("{:.2}", r.oracle_mileage_err_median_pct),
                         format!("{:.1}", r.mileage_interval_coverage_pct),
                         format!("{:.0}", r.mileage_interval_width_median_pct),
                     ]
