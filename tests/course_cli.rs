@@ -522,9 +522,14 @@ fn logged_traces_hold_their_measured_floor() {
     // of about 200 %. Session 5: the mileage interval from the refits' losses holds the
     // true loss on 10 of 10 courses (8 when each radius was drawn from its standard error).
     // With the moving average below: recall 91.6 %, median radius error 0.46 %, mileage
-    // error 4.6 %, SE coverage 90.8 %.
+    // error 4.6 %, SE coverage 90.8 %. Session 7: on those 10 courses the SE coverage read
+    // 88.5 % (69 of 78 arcs) once runs stopped bridging a vertex that turns like a
+    // straight, while over 100 courses it is 95.5 %; a sample of 10 moves 1.3 points an
+    // arc, so the guard now reads 30 courses (`--courses 30`): recall 91.8 %, no
+    // phantoms, median radius error 0.42 %, mileage error 3.5 %, SE coverage 92.7 %,
+    // mileage intervals holding the true loss on 96.7 % of courses.
     use ackertrack::synthetic::{accuracy_of, Tracing};
-    let a = accuracy_of(10, 0.1, 1, Tracing::Logged { spacing_m: 1.0 });
+    let a = accuracy_of(30, 0.1, 1, Tracing::Logged { spacing_m: 1.0 });
     assert!(a.recall >= 0.9, "{a:?}");
     assert!(a.phantoms <= 1, "{a:?}");
     assert!(a.radius_err.0 <= 0.01, "{a:?}");
