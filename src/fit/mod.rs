@@ -521,7 +521,14 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         })
         .collect();
     let edge_len = |i: usize| dist(kp(i), kp(i + 1));
-    let runs = find_runs(&theta, &edge_len, sigma_turn, options);
+    let mut runs = find_runs(&theta, &edge_len, sigma_turn, options);
+    if !logged {
+        // A logged trace's moving average spreads every turn's ends over its neighbours:
+        // there a vertex that turns little is still the turn's (trimming them on logged
+        // laps at a vertex a metre raised the mileage error from 5.8 % to 6.4 % at 0.5 m
+        // of noise).
+        trim_flat_ends(&mut runs, &theta, &edge_len, sigma_turn, options);
+    }
 
     // Straights between runs: kept-vertex ranges, then lines through every original
     // vertex between the turns.
@@ -1401,7 +1408,7 @@ fn find_runs(
 ) -> Vec<Run> {
     let m = theta.len();
     let k = options.threshold_sigmas;
-    let sd_pair = |a: f64, b: f64| sigma * 2f64.sqrt() * (1.0 / (a * a) + 1.0 / (b * b)).sqrt();
+    let sd_pair = |a: f64, b: f64| heading_sd(sigma, a, b);
     // Edge `j` (from vertex j to j+1) is a straight drawn as one chord when it is much
     // longer than the edges on both sides: inside one arc, spacing varies by 3× at most.
     let straight_between = |j: usize| {
@@ -1552,6 +1559,50 @@ fn find_runs(
     }
     merged.retain(|r| r.sign * r.turn > 0.0 && r.turn.abs() >= min_turn);
     merged
+}
+
+/// Standard deviation of the heading change at a vertex between edges `a` and `b`
+/// metres long, each end of each edge off by `sigma` metres.
+fn heading_sd(sigma: f64, a: f64, b: f64) -> f64 {
+    sigma * 2f64.sqrt() * (1.0 / (a * a) + 1.0 / (b * b)).sqrt()
+}
+
+/// Drops from either end of each run the vertices that turn short of the run's
+/// curvature by more than [`BRIDGE_SHORTFALL_SIGMAS`] of their heading noise, then the
+/// runs left turning less than `min_turn_deg`. A turn's end vertex, at its tangent
+/// point, turns about κ times half its inner edge; one that turns far less lies on the
+/// straight. Such vertices become seeds where the chord from a turn's last vertex,
+/// which is not at its tangent point, meets the straight at an angle that the
+/// long edges' small heading noise makes significant: two vertices of a 317 m straight
+/// after a chicane, turning 1.6° and 0.5°, joined the next turn, which the split then
+/// gave a 1 035 m circle over the straight.
+fn trim_flat_ends(
+    runs: &mut Vec<Run>,
+    theta: &[f64],
+    edge_len: &dyn Fn(usize) -> f64,
+    sigma: f64,
+    options: &FitOptions,
+) {
+    for r in runs.iter_mut() {
+        while r.last > r.first {
+            let inside: f64 = (r.first..r.last).map(edge_len).sum();
+            let kappa = theta[r.first..=r.last].iter().sum::<f64>() * r.sign / inside;
+            let flat = |i: usize, inner_m: f64| {
+                let sd = heading_sd(sigma, edge_len(i - 1), edge_len(i));
+                kappa * 0.5 * inner_m - theta[i] * r.sign > BRIDGE_SHORTFALL_SIGMAS * sd
+            };
+            if flat(r.first, edge_len(r.first)) {
+                r.first += 1;
+            } else if flat(r.last, edge_len(r.last - 1)) {
+                r.last -= 1;
+            } else {
+                break;
+            }
+        }
+        r.turn = theta[r.first..=r.last].iter().sum();
+    }
+    let min_turn = options.min_turn_deg.to_radians();
+    runs.retain(|r| r.sign * r.turn > 0.0 && r.turn.abs() >= min_turn);
 }
 
 /// A straight's total-least-squares line and what its uncertainty needs.
