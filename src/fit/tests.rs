@@ -462,35 +462,26 @@ fn a_runs_vertices_on_the_straight_are_trimmed_and_its_tangent_points_kept() {
     // A turn of four vertices 20 m apart, turning 0.2 rad each (an arc of 100 m), whose
     // run also took two vertices of the straight before it, 150 m and 80 m edges apart,
     // turning 0.03 and 0.01 rad: the chord from the previous turn's last vertex.
+    // The run over vertices `1..=last`, trimmed: its ends and turn.
+    let trimmed = |theta: &[f64], edges: &[f64], last: usize| {
+        let mut runs = vec![Run {
+            first: 1,
+            last,
+            sign: 1.0,
+            turn: 0.0,
+        }];
+        trim_flat_ends(&mut runs, theta, &|i| edges[i], 0.5, &FitOptions::default());
+        (runs[0].first, runs[0].last, runs[0].turn)
+    };
     let theta = [0.0, 0.03, 0.01, 0.2, 0.2, 0.2, 0.2, 0.0];
     let edges = [100.0, 150.0, 80.0, 20.0, 20.0, 20.0, 20.0];
-    let run = |first, last| Run {
-        first,
-        last,
-        sign: 1.0,
-        turn: 0.0,
-    };
-    let mut runs = vec![run(1, 6)];
-    trim_flat_ends(
-        &mut runs,
-        &theta,
-        &|i| edges[i],
-        0.5,
-        &FitOptions::default(),
-    );
-    assert_eq!((runs[0].first, runs[0].last), (3, 6), "{runs:?}");
-    assert!((runs[0].turn - 0.8).abs() < 1e-12);
+    let (first, last, turn) = trimmed(&theta, &edges, 6);
+    assert_eq!((first, last), (3, 6));
+    assert!((turn - 0.8).abs() < 1e-12, "{turn}");
     // A turn whose end vertices, at its tangent points, turn half as much as the others:
     // all of it stays.
     let theta = [0.0, 0.1, 0.2, 0.2, 0.1, 0.0];
     let edges = [150.0, 20.0, 20.0, 20.0, 150.0];
-    let mut runs = vec![run(1, 4)];
-    trim_flat_ends(
-        &mut runs,
-        &theta,
-        &|i| edges[i],
-        0.5,
-        &FitOptions::default(),
-    );
-    assert_eq!((runs[0].first, runs[0].last), (1, 4), "{runs:?}");
+    let (first, last, _) = trimmed(&theta, &edges, 4);
+    assert_eq!((first, last), (1, 4));
 }
