@@ -460,6 +460,19 @@ fn quantile(v: &mut [f64], q: f64) -> f64 {
     v[((v.len() - 1) as f64 * q).round() as usize]
 }
 
+/// The oracle's circle for piece `piece`: a geometric fit to the traced vertices sampled
+/// on it (`None` with fewer than three).
+fn oracle_circle(c: &SyntheticCourse, piece: usize) -> Option<circle::Circle> {
+    let pts: Vec<[f64; 2]> = c
+        .trace_xy
+        .iter()
+        .zip(&c.trace_piece)
+        .filter(|(_, &p)| p == piece)
+        .map(|(q, _)| *q)
+        .collect();
+    circle::taubin(&pts).and_then(|start| circle::geometric(&pts, &[], start))
+}
+
 /// The distance table an oracle would give: each true arc at the radius of a geometric
 /// circle fit to the traced vertices sampled on it, over its true turn (a length of
 /// turn × radius, as a fit held tangent to its lines gives), and every transition and
@@ -473,16 +486,7 @@ pub fn oracle_rows(c: &SyntheticCourse) -> Vec<(Option<f64>, f64)> {
     for (i, piece) in c.pieces.iter().enumerate() {
         match *piece {
             Piece::Arc(r, t) => {
-                let pts: Vec<[f64; 2]> = c
-                    .trace_xy
-                    .iter()
-                    .zip(&c.trace_piece)
-                    .filter(|(_, &p)| p == i)
-                    .map(|(q, _)| *q)
-                    .collect();
-                let radius = circle::taubin(&pts)
-                    .and_then(|start| circle::geometric(&pts, &[], start))
-                    .map_or(r, |fit| fit.radius_m);
+                let radius = oracle_circle(c, i).map_or(r, |fit| fit.radius_m);
                 rows.push((Some(radius), radius * t.abs()));
                 true_rows.next();
             }
@@ -589,19 +593,9 @@ pub fn accuracy_of(courses: usize, noise_m: f64, seed: u64, tracing: Tracing) ->
                     covered += 1;
                 }
             }
-            // The oracle: the vertices sampled on this arc.
-            let pts: Vec<[f64; 2]> = syn
-                .trace_xy
-                .iter()
-                .zip(&syn.trace_piece)
-                .filter(|(_, &p)| p == arc.piece)
-                .map(|(q, _)| *q)
-                .collect();
-            if let Some(start) = circle::taubin(&pts) {
-                if let Some(c) = circle::geometric(&pts, &[], start) {
-                    common_ours.push(err);
-                    common_oracle.push((c.radius_m - arc.radius_m).abs() / arc.radius_m);
-                }
+            if let Some(c) = oracle_circle(&syn, arc.piece) {
+                common_ours.push(err);
+                common_oracle.push((c.radius_m - arc.radius_m).abs() / arc.radius_m);
             }
         }
         // Phantoms: fitted arcs with no true curve near their middle.

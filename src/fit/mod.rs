@@ -1536,7 +1536,7 @@ fn find_runs(
             .sum();
         let kappa = both.abs() / span;
         let on_the_arc = (prev.last + 1..r.first)
-            .all(|g| kappa * share(g) - theta[g] * prev.sign < BRIDGE_SHORTFALL_SIGMAS * own_sd(g));
+            .all(|g| !turns_like_a_straight(kappa * share(g), theta[g] * prev.sign, own_sd(g)));
         prev.sign == r.sign && gap <= 2 && short && gap_turn.abs() < 0.5 * both.abs() && on_the_arc
     };
     let mut merged: Vec<Run> = Vec::new();
@@ -1553,12 +1553,25 @@ fn find_runs(
         }
         merged.push(r);
     }
+    settle_runs(&mut merged, theta, options);
+    merged
+}
+
+/// Sets each run's turn from its vertices and keeps the runs that turn their own way by
+/// at least `min_turn_deg`.
+fn settle_runs(runs: &mut Vec<Run>, theta: &[f64], options: &FitOptions) {
     let min_turn = options.min_turn_deg.to_radians();
-    for r in &mut merged {
+    for r in runs.iter_mut() {
         r.turn = theta[r.first..=r.last].iter().sum();
     }
-    merged.retain(|r| r.sign * r.turn > 0.0 && r.turn.abs() >= min_turn);
-    merged
+    runs.retain(|r| r.sign * r.turn > 0.0 && r.turn.abs() >= min_turn);
+}
+
+/// Whether a vertex whose neighbours' curvature predicts a turn of `expected_rad` (signed
+/// the run's way), and which turned `turned_rad` that way, falls short by more than
+/// [`BRIDGE_SHORTFALL_SIGMAS`] of its heading noise `sd_rad`: a vertex on a straight.
+fn turns_like_a_straight(expected_rad: f64, turned_rad: f64, sd_rad: f64) -> bool {
+    expected_rad - turned_rad > BRIDGE_SHORTFALL_SIGMAS * sd_rad
 }
 
 /// Standard deviation of the heading change at a vertex between edges `a` and `b`
@@ -1589,7 +1602,7 @@ fn trim_flat_ends(
             let kappa = theta[r.first..=r.last].iter().sum::<f64>() * r.sign / inside;
             let flat = |i: usize, inner_m: f64| {
                 let sd = heading_sd(sigma, edge_len(i - 1), edge_len(i));
-                kappa * 0.5 * inner_m - theta[i] * r.sign > BRIDGE_SHORTFALL_SIGMAS * sd
+                turns_like_a_straight(kappa * 0.5 * inner_m, theta[i] * r.sign, sd)
             };
             if flat(r.first, edge_len(r.first)) {
                 r.first += 1;
@@ -1599,10 +1612,8 @@ fn trim_flat_ends(
                 break;
             }
         }
-        r.turn = theta[r.first..=r.last].iter().sum();
     }
-    let min_turn = options.min_turn_deg.to_radians();
-    runs.retain(|r| r.sign * r.turn > 0.0 && r.turn.abs() >= min_turn);
+    settle_runs(runs, theta, options);
 }
 
 /// A straight's total-least-squares line and what its uncertainty needs.
