@@ -29,6 +29,12 @@ impl Line {
     pub fn weighted(self, weight: f64) -> Self {
         Self { weight, ..self }
     }
+
+    /// The foot of `q` on the line: its nearest point.
+    pub fn foot(&self, q: [f64; 2]) -> [f64; 2] {
+        let e = self.n[0] * q[0] + self.n[1] * q[1] - self.d;
+        [q[0] - e * self.n[0], q[1] - e * self.n[1]]
+    }
 }
 
 /// A fitted circle and its uncertainty.

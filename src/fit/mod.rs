@@ -636,17 +636,13 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         let last = keep[run.last];
         let lo_edge = first.saturating_sub(3);
         let hi_edge = (last + 3).min(w.pts.len() - 1);
-        let foot = |c: &circle::Circle, l: &Line| {
-            let e = l.n[0] * c.centre[0] + l.n[1] * c.centre[1] - l.d;
-            [c.centre[0] - e * l.n[0], c.centre[1] - e * l.n[1]]
-        };
         let start_of = |c: &circle::Circle| match &entry {
-            Some(l) => w.project(foot(c, l), lo_edge, last + 1),
+            Some(l) => w.project(l.foot(c.centre), lo_edge, last + 1),
             None if first > 0 => 0.5 * (w.s[first - 1] + w.s[first]),
             None => 0.0,
         };
         let end_of = |c: &circle::Circle| match &exit {
-            Some(l) => w.project(foot(c, l), first, hi_edge),
+            Some(l) => w.project(l.foot(c.centre), first, hi_edge),
             None if last + 1 < w.pts.len() => 0.5 * (w.s[last] + w.s[last + 1]),
             None => w.length_m,
         };

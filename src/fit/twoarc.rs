@@ -92,9 +92,7 @@ impl Pair<'_> {
 
     /// The foot of the first point on the entry line: where `t` is measured from.
     fn origin(&self) -> [f64; 2] {
-        let q = self.points[0];
-        let e = dot(self.entry.n, q) - self.entry.d;
-        [q[0] - e * self.entry.n[0], q[1] - e * self.entry.n[1]]
+        self.entry.foot(self.points[0])
     }
 
     fn path(&self, x: [f64; 3]) -> Option<Path> {
