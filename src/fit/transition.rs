@@ -218,7 +218,10 @@ impl Bend<'_> {
     /// The curve of transition length `l` fitted best over R near `r0`.
     fn best_radius(&self, r0: f64, l: f64) -> Option<TransitionCurve> {
         let score = |r: f64| self.rss(r, l).unwrap_or(f64::INFINITY);
-        let (r, _) = crate::linkage::brent(score, 0.5 * r0, 2.0 * r0, 1e-3 * r0);
+        // No road turns tighter than MIN_RADIUS_M (each refinement brackets about the
+        // last radius, and a turn's transitions would otherwise walk down by halves).
+        let lo = (0.5 * r0).max(super::MIN_RADIUS_M);
+        let (r, _) = crate::linkage::brent(score, lo, (2.0 * r0).max(2.0 * lo), 1e-3 * r0);
         let (_, points4, centre) = self.curve(r, l)?;
         let f = score(r);
         f.is_finite().then_some(TransitionCurve {
