@@ -37,6 +37,46 @@ impl Line {
     }
 }
 
+/// The circle tangent to two lines (normals towards its centre) through `p`, with `p` on
+/// the arc between the tangent points, the side facing the lines' corner: `(centre,
+/// radius)`. Of the two circles tangent to both lines through a point, the other has
+/// the point on its far side, away from the corner, where no turn drives. `None` for
+/// parallel lines, or a point outside the corner.
+pub fn tangent_through(a: &Line, b: &Line, p: [f64; 2]) -> Option<([f64; 2], f64)> {
+    // The centre at radius r solves n_a·c = d_a + r, n_b·c = d_b + r: c = corner + r·u.
+    let det = a.n[0] * b.n[1] - a.n[1] * b.n[0];
+    if det.abs() < 1e-9 {
+        return None;
+    }
+    let solve = |ra: f64, rb: f64| {
+        [
+            (ra * b.n[1] - rb * a.n[1]) / det,
+            (a.n[0] * rb - b.n[0] * ra) / det,
+        ]
+    };
+    let corner = solve(a.d, b.d);
+    let u = solve(1.0, 1.0);
+    // |p − corner − r·u|² = r²: (u·u − 1) r² − 2 (q·u) r + q·q = 0.
+    let q = [p[0] - corner[0], p[1] - corner[1]];
+    let (qa, qb, qq) = (
+        u[0] * u[0] + u[1] * u[1] - 1.0,
+        q[0] * u[0] + q[1] * u[1],
+        q[0] * q[0] + q[1] * q[1],
+    );
+    let disc = qb * qb - qa * qq;
+    if disc < 0.0 || qa.abs() < 1e-12 {
+        return None;
+    }
+    [(qb + disc.sqrt()) / qa, (qb - disc.sqrt()) / qa]
+        .into_iter()
+        .filter(|r| *r > 0.0)
+        .map(|r| ([corner[0] + r * u[0], corner[1] + r * u[1]], r))
+        .find(|(c, _)| {
+            // p faces the corner from the centre.
+            (p[0] - c[0]) * (corner[0] - c[0]) + (p[1] - c[1]) * (corner[1] - c[1]) > 0.0
+        })
+}
+
 /// A fitted circle and its uncertainty.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Circle {
@@ -233,6 +273,7 @@ fn solve3(a: [[f64; 3]; 3], b: [f64; 3]) -> Option<[f64; 3]> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f64::consts::{FRAC_1_SQRT_2, PI};
 
     fn arc(c: [f64; 2], r: f64, a0: f64, a1: f64, n: usize) -> Vec<[f64; 2]> {
         (0..n)
@@ -271,5 +312,49 @@ mod tests {
         ];
         let g = geometric(&pts, &lines, ([2.0, 1.0], 15.0)).unwrap();
         assert!((g.radius_m - 20.0).abs() < 1e-8, "{g:?}");
+    }
+
+    #[test]
+    fn the_tangent_circle_through_a_point_has_it_facing_the_corner() {
+        // Lines y = 0 (centre above) and x = 100 (centre to the west) meet at (100, 0).
+        let (a, b) = (
+            Line {
+                n: [0.0, 1.0],
+                d: 0.0,
+                weight: 1.0,
+            },
+            Line {
+                n: [-1.0, 0.0],
+                d: -100.0,
+                weight: 1.0,
+            },
+        );
+        for r in [3.0, 12.0, 30.0, 90.0] {
+            let c = [100.0 - r, r];
+            // A point of the arc between the tangent points, and its mirror on the far
+            // side of the same circle, away from the corner.
+            for angle in [-0.3, -PI / 4.0, -1.2] {
+                let p = [c[0] + r * f64::cos(angle), c[1] + r * f64::sin(angle)];
+                let (centre, radius) = tangent_through(&a, &b, p).unwrap();
+                assert!((radius - r).abs() < 1e-9 * r, "{r} at {angle}: {radius}");
+                assert!(dist(centre, c) < 1e-9 * r);
+            }
+            let far = [c[0] - r * FRAC_1_SQRT_2, c[1] + r * FRAC_1_SQRT_2];
+            let (centre, radius) = tangent_through(&a, &b, far).unwrap();
+            assert!(radius > r, "the far side of {r} m gives {radius}");
+            assert!((centre[1] - radius).abs() < 1e-9 * radius);
+            assert!((100.0 - centre[0] - radius).abs() < 1e-9 * radius);
+        }
+        // Parallel lines have no corner.
+        assert!(tangent_through(
+            &a,
+            &Line {
+                d: -50.0,
+                n: [0.0, -1.0],
+                ..a
+            },
+            [0.0, 10.0]
+        )
+        .is_none());
     }
 }
