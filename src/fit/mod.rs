@@ -22,14 +22,23 @@
 //!    heading change is below `min_turn_deg` stay in the straights. A closed lap is cut
 //!    in the middle of its longest edge, so a turn across the start/finish line stays
 //!    one turn.
-//! 3. **Lines.** Each straight gets a total-least-squares line through its vertices.
-//! 4. **Arcs.** Each turn gets a geometric circle fit (Taubin start) through every
+//!    A turn's span of original vertices runs from its first kept vertex to the last
+//!    vertex before the kept one after its end: thinning passed over those, and they lie
+//!    within the thinning edge of the turn's last vertex.
+//! 3. **Lines.** Each straight gets a total-least-squares line through its vertices;
+//!    one drawn as a single chord, or whose vertices bunch at one end of it, also
+//!    through the end vertices of the turns on either side. A line's normal faces a turn
+//!    by the direction of travel and the turn's sign.
+//! 4. **Arcs.** Each turn gets a geometric circle fit (Taubin start, else one from the
+//!    turn's path length over its heading change) through every
 //!    original vertex in its span, held tangent to the straights on either side
 //!    ([`circle::geometric`]), each tangency weighted by the inverse variance of its
 //!    line's offset where the arc meets it (a line of few vertices extrapolated far to
 //!    the turn is a weak constraint, and one whose vertices scatter more than the noise
-//!    is weaker by as much). A vertex at the turn's edge that sits far off the circle
-//!    belongs to the straight and is dropped. A turn that two circles explain
+//!    is weaker by as much). Where no circle of a road's radius fits (vertices bunched
+//!    closer than the noise shows curvature), the circle tangent to both lines through
+//!    their centroid stands in ([`circle::tangent_through`]). A vertex at the turn's
+//!    edge that sits far off the circle belongs to the straight and is dropped. A turn that two circles explain
 //!    significantly better than one (a χ² test on the fall in residuals, every vertex
 //!    of the turn counted) is split, and each part may split once more (`split_turn`):
 //!    compound turns of two or three radii, and turns the trace merged across a short
@@ -530,9 +539,23 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         trim_flat_ends(&mut runs, &theta, &edge_len, sigma_turn, options);
     }
 
+    // A hand trace's vertices that thinning passed over lie within the thinning edge of
+    // the kept vertex before them, so a turn's last kept vertex brings them along: on a
+    // 13 m corner traced every 3 m, the two after it are still in the turn, and lines
+    // through them bent the exit straight until the circle between them had no room
+    // left. (A logged trace's simplification passes over whole straights.)
+    let tail: Vec<usize> = (0..m)
+        .map(|i| {
+            if !logged && i + 1 < m {
+                keep[i + 1] - 1
+            } else {
+                keep[i]
+            }
+        })
+        .collect();
     // Straights between runs: kept-vertex ranges, then lines through every original
     // vertex between the turns.
-    let orig_range = |a_kept: usize, b_kept: usize| keep[a_kept]..=keep[b_kept];
+    let orig_range = |a_kept: usize, b_kept: usize| keep[a_kept]..=tail[b_kept];
     let mut lines: Vec<Option<StraightFit>> = Vec::with_capacity(runs.len() + 1);
     for k in 0..=runs.len() {
         if w.closed && k == runs.len() && k > 0 {
@@ -543,7 +566,7 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         let lo = if k == 0 {
             0
         } else {
-            keep[runs[k - 1].last] + 1
+            tail[runs[k - 1].last] + 1
         };
         let hi = if k == runs.len() {
             w.pts.len() - 1
@@ -557,7 +580,7 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         };
         if w.closed && !runs.is_empty() && k == 0 {
             // The straight across the cut is one straight: fit it from both sides.
-            let (lo2, hi2) = (keep[runs[runs.len() - 1].last] + 1, w.pts.len() - 1);
+            let (lo2, hi2) = (tail[runs[runs.len() - 1].last] + 1, w.pts.len() - 1);
             if lo2 <= hi2 {
                 pts.extend_from_slice(&w.pts[lo2..=hi2]);
             }
@@ -567,13 +590,31 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
                 pts.pop();
             }
         }
-        if pts.len() < 2 && !runs.is_empty() {
-            // A straight drawn as one edge (or one vertex between two long edges): its
-            // line runs through the turns' end vertices.
-            let ends = [
-                keep[runs[(k + runs.len() - 1) % runs.len()].last],
+        let ends = (!runs.is_empty()).then(|| {
+            [
+                tail[runs[(k + runs.len() - 1) % runs.len()].last],
                 keep[runs[k % runs.len()].first],
-            ];
+            ]
+        });
+        // A straight drawn as one edge (or one vertex between two long edges), or whose
+        // vertices are one kept vertex and those thinning passed over (all within the
+        // thinning edge of each other, bunched at one end of its chord): its line runs
+        // through the turns' end vertices too. Two vertices 5 m apart at 2 m of noise
+        // leave its direction ±30° uncertain, where the chord of 120 m to the other turn
+        // fixes it. (With two kept vertices or more, a turn's end vertex, off the line by
+        // a clothoid's offset, would tilt it.)
+        let kept_between = |a: usize, b: usize| b.saturating_sub(a + 1);
+        let kept = match (k, runs.len()) {
+            (_, 0) => m,
+            (0, n) if w.closed => {
+                kept_between(0, runs[0].first) + kept_between(runs[n - 1].last, m - 1) + 1
+            }
+            (0, _) => runs[0].first,
+            (k, n) if k == n => m - 1 - runs[n - 1].last,
+            (k, _) => kept_between(runs[k - 1].last, runs[k].first),
+        };
+        let bunched = pts.len() < 2 || (!logged && kept <= 1);
+        if let Some(ends) = ends.filter(|_| bunched) {
             if k > 0 || w.closed {
                 pts.push(w.pts[ends[0]]);
             }
@@ -597,14 +638,34 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         let full_pts: Vec<[f64; 2]> = w.pts[range.clone()].to_vec();
         let mut pts = full_pts.clone();
         let mut lo_idx = *range.start();
-        let oriented = |l: &Option<StraightFit>, end: [f64; 2]| {
-            l.map(|f| orient(f.line, &pts).weighted(f.weight_at(end, sigma)))
-        };
-        let entry = oriented(&lines[k], pts[0]);
-        let exit = oriented(&lines[k + 1], pts[pts.len() - 1]);
+        let (p_in, p_out) = (pts[0], pts[pts.len() - 1]);
+        let (t_in, t_out) = travel(&w, &keep, run);
+        let entry = lines[k].map(|f| {
+            f.towards_centre(t_in, run.sign)
+                .weighted(f.weight_at(p_in, sigma))
+        });
+        let exit = lines[k + 1].map(|f| {
+            f.towards_centre(t_out, run.sign)
+                .weighted(f.weight_at(p_out, sigma))
+        });
         let tangents: Vec<Line> = entry.iter().chain(exit.iter()).copied().collect();
         let guess = initial_guess(&pts, run, &w, &keep);
-        let mut circle = fit_circle(&pts, &tangents, guess);
+        let path = path_guess(&pts, run, &w, &keep);
+        let mut circle = fit_circle(&pts, &tangents, guess)
+            .or_else(|| fit_circle(&pts, &tangents, path))
+            .or_else(|| {
+                // Vertices too close together to show the turn's curvature under the
+                // noise (a 12 m corner drawn as three vertices in 3 m, at 1 m of noise,
+                // fits a circle under a metre): the circle tangent to both lines through
+                // their centroid.
+                let n = pts.len() as f64;
+                let c = [
+                    pts.iter().map(|p| p[0]).sum::<f64>() / n,
+                    pts.iter().map(|p| p[1]).sum::<f64>() / n,
+                ];
+                let [en, ex] = tangents[..] else { return None };
+                fit_circle(&[c], &tangents, circle::tangent_through(&en, &ex, c)?)
+            });
         // Drop edge vertices that belong to the straights: every vertex at either end
         // that sits more than 2.5σ off the circle, then refit, until none is left (a
         // dense trace drops many at once, so this stays linear).
@@ -633,7 +694,7 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         // Extents: tangent points on the lines, else the middle of the edge to the
         // neighbouring turn.
         let first = keep[run.first];
-        let last = keep[run.last];
+        let last = tail[run.last];
         let lo_edge = first.saturating_sub(3);
         let hi_edge = (last + 3).min(w.pts.len() - 1);
         let start_of = |c: &circle::Circle| match &entry {
@@ -804,6 +865,7 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
     let turns = Turns {
         w: &w,
         keep: &keep,
+        tail: &tail,
         runs: &runs,
         lines: &lines,
     };
@@ -966,6 +1028,8 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
 struct Turns<'a> {
     w: &'a Work,
     keep: &'a [usize],
+    /// The last vertex each kept vertex brings along (see `fit_measured`).
+    tail: &'a [usize],
     runs: &'a [Run],
     lines: &'a [Option<StraightFit>],
 }
@@ -974,9 +1038,12 @@ impl Turns<'_> {
     /// Run `k`'s entry and exit lines, normals towards its centre; `None` without both.
     fn oriented_lines(&self, k: usize) -> Option<(Line, Line)> {
         let run = &self.runs[k];
-        let own = &self.w.pts[self.keep[run.first]..=self.keep[run.last]];
         let (en, ex) = (self.lines[k]?, self.lines[k + 1]?);
-        Some((orient(en.line, own), orient(ex.line, own)))
+        let (t_in, t_out) = travel(self.w, self.keep, run);
+        Some((
+            en.towards_centre(t_in, run.sign),
+            ex.towards_centre(t_out, run.sign),
+        ))
     }
 }
 
@@ -1064,7 +1131,7 @@ fn join_pairs(arcs: &mut [ArcFit], turns: &Turns, sigma: f64) {
             continue;
         };
         let run = &runs[k];
-        let (first, last) = (keep[run.first], keep[run.last]);
+        let (first, last) = (keep[run.first], turns.tail[run.last]);
         let (lo, hi) = (first.saturating_sub(1), (last + 1).min(w.pts.len() - 1));
         // A dense trace's turn is fitted on about 3 · SPLIT_POINTS of its points: the
         // curve's three parameters show at that spacing (with 24 points the radius errors
@@ -1626,6 +1693,27 @@ struct StraightFit {
 }
 
 impl StraightFit {
+    /// The line with its normal towards a turn's centre: left of the direction of
+    /// `travel` for a left turn (`sign` +1), right for a right one. Judged by the
+    /// travel, not by the side of the line the turn's vertices lie on: a tight corner's
+    /// few vertices lie within the noise of both lines, and a 12 m corner at 1 m of noise
+    /// got an exit line facing away from it, which put every tangent circle outside the
+    /// corner.
+    fn towards_centre(&self, travel: [f64; 2], sign: f64) -> Line {
+        let l = self.line;
+        // n is the left normal of the direction (n_y, −n_x).
+        let along = l.n[1] * travel[0] - l.n[0] * travel[1];
+        if (along >= 0.0) == (sign > 0.0) {
+            l
+        } else {
+            Line {
+                n: [-l.n[0], -l.n[1]],
+                d: -l.d,
+                ..l
+            }
+        }
+    }
+
     /// Weight of a tangency to this line near `p` (see [`Line::weight`]).
     fn weight_at(&self, p: [f64; 2], sigma: f64) -> f64 {
         let n = self.line.n;
@@ -1645,6 +1733,21 @@ impl StraightFit {
         };
         1.0 / (var * scatter)
     }
+}
+
+/// The directions of travel into and out of a turn: along the kept edges before its
+/// first vertex and after its last (at least the thinning edge long, so noise cannot
+/// reverse them).
+fn travel(w: &Work, keep: &[usize], run: &Run) -> ([f64; 2], [f64; 2]) {
+    let dir = |a: usize, b: usize| {
+        let (p, q) = (w.pts[keep[a]], w.pts[keep[b]]);
+        [q[0] - p[0], q[1] - p[1]]
+    };
+    let m = keep.len();
+    (
+        dir(run.first.saturating_sub(1), run.first.max(1)),
+        dir(run.last.min(m - 2), (run.last + 1).min(m - 1)),
+    )
 }
 
 /// Total-least-squares line through points.
@@ -1684,27 +1787,17 @@ fn fit_line(pts: &[[f64; 2]]) -> Option<StraightFit> {
     })
 }
 
-fn orient(line: Line, turn_points: &[[f64; 2]]) -> Line {
-    let mean = |k: usize| turn_points.iter().map(|p| p[k]).sum::<f64>() / turn_points.len() as f64;
-    let side = line.n[0] * mean(0) + line.n[1] * mean(1) - line.d;
-    if side >= 0.0 {
-        line
-    } else {
-        Line {
-            n: [-line.n[0], -line.n[1]],
-            d: -line.d,
-            ..line
-        }
-    }
-}
-
 fn initial_guess(pts: &[[f64; 2]], run: &Run, w: &Work, keep: &[usize]) -> ([f64; 2], f64) {
     if let Some((c, r)) = taubin(pts) {
         if r.is_finite() && r < 1e5 {
             return (c, r);
         }
     }
-    // From the heading change over the turn's path: r ≈ path length / turn.
+    path_guess(pts, run, w, keep)
+}
+
+/// A turn's circle from the heading change over its path: r ≈ path length / turn.
+fn path_guess(pts: &[[f64; 2]], run: &Run, w: &Work, keep: &[usize]) -> ([f64; 2], f64) {
     let a = keep[run.first.saturating_sub(1)];
     let b = keep[(run.last + 1).min(keep.len() - 1)];
     let path = 0.5 * (w.s[b] - w.s[a]);

@@ -244,13 +244,16 @@ fn the_bootstrap_spread_matches_the_analytic_error_where_the_segmentation_is_sta
     // Four 40 m corners of 90° between 200 m straights: every corner is found whole, so
     // the refits' spread and the fit's own error estimate the same thing (the refits
     // also catch the odd refit that splits the corner, which widens some spreads).
+    // Those spreads make the ratios bimodal: a third of the arcs have a ratio above 2,
+    // so over 6 laps the median moved from 1.6 to 2.5 with one arc, where over 24 laps
+    // it reads 1.26 (1.27 before a turn kept the vertices thinning passed over).
     let pieces = corner_lap(4, &[Piece::Arc(40.0, PI / 2.0)]);
     let options = FitOptions {
         noise_m: 0.5,
         ..FitOptions::default()
     };
     let mut ratios = Vec::new();
-    for seed in 1..=6 {
+    for seed in 1..=24 {
         let syn = trace(pieces.clone(), 0.5, &mut crate::rng::Rng::new(seed));
         let c = course(syn.trace_xy, true);
         let once = fit_once(&c, &options);
@@ -262,7 +265,7 @@ fn the_bootstrap_spread_matches_the_analytic_error_where_the_segmentation_is_sta
             }
         }
     }
-    assert_eq!(ratios.len(), 24, "every corner matched in its refits");
+    assert_eq!(ratios.len(), 96, "every corner matched in its refits");
     ratios.sort_by(f64::total_cmp);
     let median = ratios[ratios.len() / 2];
     eprintln!("bootstrap / analytic: {ratios:?}");
@@ -484,4 +487,39 @@ fn a_runs_vertices_on_the_straight_are_trimmed_and_its_tangent_points_kept() {
     let edges = [150.0, 20.0, 20.0, 20.0, 150.0];
     let (first, last, _) = trimmed(&theta, &edges, 4);
     assert_eq!((first, last), (1, 4));
+}
+
+#[test]
+fn a_tight_corner_traced_every_few_metres_is_found_with_its_radius() {
+    use crate::synthetic::Piece;
+    // Four 90° corners of 12 m at 1 m of noise: a vertex every 6–18° is one every
+    // 1.3–3.8 m, closer than thinning keeps (8 m). The vertices it passed over after a
+    // turn's last kept vertex are the turn's; its lines face it by the direction of
+    // travel, and where no road's circle fits the bunch, the circle tangent to both
+    // lines through its centroid does. Over these 40 corners that found 39 (34 before),
+    // with radius errors of 20 % at the median (23 %) and 135 % at worst (558 %).
+    let (mut corners, mut found, mut errs) = (0, 0, Vec::new());
+    for seed in 1..=10 {
+        let arcs = fitted_lap(4, &[Piece::Arc(12.0, PI / 2.0)], 1.0, seed);
+        corners += 4;
+        let whole: Vec<f64> = arcs
+            .iter()
+            .filter(|a| a.turn_rad > 60f64.to_radians())
+            .map(|a| a.radius_m.unwrap())
+            .collect();
+        found += whole.len().min(4);
+        errs.extend(whole.iter().map(|r| (r - 12.0).abs() / 12.0));
+    }
+    errs.sort_by(f64::total_cmp);
+    let median = errs[errs.len() / 2];
+    let worst = errs[errs.len() - 1];
+    eprintln!("found {found} of {corners}, radius error median {median:.3}, worst {worst:.3}");
+    assert!(
+        found * 10 >= corners * 9,
+        "{found} of {corners} corners found"
+    );
+    assert!(
+        median < 0.3 && worst < 3.0,
+        "median {median:.3}, worst {worst:.3}"
+    );
 }
