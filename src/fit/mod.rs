@@ -22,9 +22,6 @@
 //!    heading change is below `min_turn_deg` stay in the straights. A closed lap is cut
 //!    in the middle of its longest edge, so a turn across the start/finish line stays
 //!    one turn.
-//!    A turn's span of original vertices runs from its first kept vertex to the last
-//!    vertex before the kept one after its end: thinning passed over those, and they lie
-//!    within the thinning edge of the turn's last vertex.
 //! 3. **Lines.** Each straight gets a total-least-squares line through its vertices;
 //!    one drawn as a single chord, or whose vertices bunch at one end of it, also
 //!    through the end vertices of the turns on either side. A line's normal faces a turn
@@ -261,9 +258,11 @@ fn working_noise(pts: &[[f64; 2]], user_sigma: f64) -> Working {
     edges.sort_by(f64::total_cmp);
     let median_edge = edges[edges.len() / 2];
     if (median_edge >= 4.0 * user_sigma && !evenly_spaced(&edges)) || pts.len() < 20 {
+        let thin_edge_m = (10.0 * user_sigma).min(8.0);
         return Working {
             sigma: user_sigma,
-            keep: thin(pts, (10.0 * user_sigma).min(8.0)),
+            keep: thin(pts, thin_edge_m),
+            thin_edge_m,
             logged: false,
             measured: false,
         };
@@ -293,6 +292,7 @@ fn working_noise(pts: &[[f64; 2]], user_sigma: f64) -> Working {
     Working {
         sigma,
         keep,
+        thin_edge_m: min_edge_m,
         logged: evenly_spaced(&thinned),
         measured: true,
     }
@@ -312,6 +312,8 @@ struct Working {
     sigma: f64,
     /// The vertices kept for finding turns ([`thin`]).
     keep: Vec<usize>,
+    /// The shortest edge [`thin`] kept, metres.
+    thin_edge_m: f64,
     /// Evenly spaced, as a logger spaces them.
     logged: bool,
     /// `sigma` was measured from the trace (a dense trace), not taken from the user.
@@ -491,6 +493,7 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
     let Working {
         sigma,
         keep,
+        thin_edge_m,
         logged,
         measured,
     } = working_noise(&w.pts, options.noise_m.max(1e-3));
@@ -539,23 +542,9 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         trim_flat_ends(&mut runs, &theta, &edge_len, sigma_turn, options);
     }
 
-    // A hand trace's vertices that thinning passed over lie within the thinning edge of
-    // the kept vertex before them, so a turn's last kept vertex brings them along: on a
-    // 13 m corner traced every 3 m, the two after it are still in the turn, and lines
-    // through them bent the exit straight until the circle between them had no room
-    // left. (A logged trace's simplification passes over whole straights.)
-    let tail: Vec<usize> = (0..m)
-        .map(|i| {
-            if !logged && i + 1 < m {
-                keep[i + 1] - 1
-            } else {
-                keep[i]
-            }
-        })
-        .collect();
     // Straights between runs: kept-vertex ranges, then lines through every original
     // vertex between the turns.
-    let orig_range = |a_kept: usize, b_kept: usize| keep[a_kept]..=tail[b_kept];
+    let orig_range = |a_kept: usize, b_kept: usize| keep[a_kept]..=keep[b_kept];
     let mut lines: Vec<Option<StraightFit>> = Vec::with_capacity(runs.len() + 1);
     for k in 0..=runs.len() {
         if w.closed && k == runs.len() && k > 0 {
@@ -566,7 +555,7 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         let lo = if k == 0 {
             0
         } else {
-            tail[runs[k - 1].last] + 1
+            keep[runs[k - 1].last] + 1
         };
         let hi = if k == runs.len() {
             w.pts.len() - 1
@@ -580,7 +569,7 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         };
         if w.closed && !runs.is_empty() && k == 0 {
             // The straight across the cut is one straight: fit it from both sides.
-            let (lo2, hi2) = (tail[runs[runs.len() - 1].last] + 1, w.pts.len() - 1);
+            let (lo2, hi2) = (keep[runs[runs.len() - 1].last] + 1, w.pts.len() - 1);
             if lo2 <= hi2 {
                 pts.extend_from_slice(&w.pts[lo2..=hi2]);
             }
@@ -592,28 +581,22 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         }
         let ends = (!runs.is_empty()).then(|| {
             [
-                tail[runs[(k + runs.len() - 1) % runs.len()].last],
+                keep[runs[(k + runs.len() - 1) % runs.len()].last],
                 keep[runs[k % runs.len()].first],
             ]
         });
         // A straight drawn as one edge (or one vertex between two long edges), or whose
-        // vertices are one kept vertex and those thinning passed over (all within the
-        // thinning edge of each other, bunched at one end of its chord): its line runs
-        // through the turns' end vertices too. Two vertices 5 m apart at 2 m of noise
-        // leave its direction ±30° uncertain, where the chord of 120 m to the other turn
-        // fixes it. (With two kept vertices or more, a turn's end vertex, off the line by
-        // a clothoid's offset, would tilt it.)
-        let kept_between = |a: usize, b: usize| b.saturating_sub(a + 1);
-        let kept = match (k, runs.len()) {
-            (_, 0) => m,
-            (0, n) if w.closed => {
-                kept_between(0, runs[0].first) + kept_between(runs[n - 1].last, m - 1) + 1
-            }
-            (0, _) => runs[0].first,
-            (k, n) if k == n => m - 1 - runs[n - 1].last,
-            (k, _) => kept_between(runs[k - 1].last, runs[k].first),
+        // own vertices lie within the thinning edge of each other, bunched at one end of
+        // its chord: its line runs through the turns' end vertices too. Two vertices 5 m
+        // apart at 2 m of noise leave its direction ±30° uncertain, where the chord of
+        // 120 m to the other turn fixes it. (Vertices farther apart keep their own line: a
+        // turn's end vertex, off the line by a clothoid's offset, would tilt it.)
+        let span = |p: &[[f64; 2]]| {
+            p.iter()
+                .flat_map(|a| p.iter().map(move |b| dist(*a, *b)))
+                .fold(0.0f64, f64::max)
         };
-        let bunched = pts.len() < 2 || (!logged && kept <= 1);
+        let bunched = pts.len() < 2 || (!logged && pts.len() <= 8 && span(&pts) < thin_edge_m);
         if let Some(ends) = ends.filter(|_| bunched) {
             if k > 0 || w.closed {
                 pts.push(w.pts[ends[0]]);
@@ -694,7 +677,7 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         // Extents: tangent points on the lines, else the middle of the edge to the
         // neighbouring turn.
         let first = keep[run.first];
-        let last = tail[run.last];
+        let last = keep[run.last];
         let lo_edge = first.saturating_sub(3);
         let hi_edge = (last + 3).min(w.pts.len() - 1);
         let start_of = |c: &circle::Circle| match &entry {
@@ -865,7 +848,6 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
     let turns = Turns {
         w: &w,
         keep: &keep,
-        tail: &tail,
         runs: &runs,
         lines: &lines,
     };
@@ -1028,8 +1010,6 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
 struct Turns<'a> {
     w: &'a Work,
     keep: &'a [usize],
-    /// The last vertex each kept vertex brings along (see `fit_measured`).
-    tail: &'a [usize],
     runs: &'a [Run],
     lines: &'a [Option<StraightFit>],
 }
@@ -1131,7 +1111,7 @@ fn join_pairs(arcs: &mut [ArcFit], turns: &Turns, sigma: f64) {
             continue;
         };
         let run = &runs[k];
-        let (first, last) = (keep[run.first], turns.tail[run.last]);
+        let (first, last) = (keep[run.first], keep[run.last]);
         let (lo, hi) = (first.saturating_sub(1), (last + 1).min(w.pts.len() - 1));
         // A dense trace's turn is fitted on about 3 · SPLIT_POINTS of its points: the
         // curve's three parameters show at that spacing (with 24 points the radius errors

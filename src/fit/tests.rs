@@ -245,8 +245,8 @@ fn the_bootstrap_spread_matches_the_analytic_error_where_the_segmentation_is_sta
     // the refits' spread and the fit's own error estimate the same thing (the refits
     // also catch the odd refit that splits the corner, which widens some spreads).
     // Those spreads make the ratios bimodal: a third of the arcs have a ratio above 2,
-    // so over 6 laps the median moved from 1.6 to 2.5 with one arc, where over 24 laps
-    // it reads 1.26 (1.27 before a turn kept the vertices thinning passed over).
+    // so over 6 laps one arc moved the median from 1.6 to 2.5 (under a change since
+    // withdrawn), where over 24 laps it reads 1.20 (1.26 under that change).
     let pieces = corner_lap(4, &[Piece::Arc(40.0, PI / 2.0)]);
     let options = FitOptions {
         noise_m: 0.5,
@@ -493,11 +493,10 @@ fn a_runs_vertices_on_the_straight_are_trimmed_and_its_tangent_points_kept() {
 fn a_tight_corner_traced_every_few_metres_is_found_with_its_radius() {
     use crate::synthetic::Piece;
     // Four 90° corners of 12 m at 1 m of noise: a vertex every 6–18° is one every
-    // 1.3–3.8 m, closer than thinning keeps (8 m). The vertices it passed over after a
-    // turn's last kept vertex are the turn's; its lines face it by the direction of
-    // travel, and where no road's circle fits the bunch, the circle tangent to both
-    // lines through its centroid does. Over these 40 corners that found 39 (34 before),
-    // with radius errors of 20 % at the median (23 %) and 135 % at worst (558 %).
+    // 1.3–3.8 m, closer than thinning keeps (8 m). A turn's lines face it by the
+    // direction of travel, and where no road's circle fits the bunch, the circle tangent
+    // to both lines through its centroid does. Over these 40 corners that found 38 (34
+    // before), with radius errors of 20 % at the median (23 %) and 70 % at worst (558 %).
     let (mut corners, mut found, mut errs) = (0, 0, Vec::new());
     for seed in 1..=10 {
         let arcs = fitted_lap(4, &[Piece::Arc(12.0, PI / 2.0)], 1.0, seed);

@@ -215,11 +215,10 @@ impl Bend<'_> {
             .map(|(c, _, _)| rss(self.points, &c))
     }
 
-    /// The curve of transition length `l` fitted best over R near `r0`.
+    /// The curve of transition length `l` fitted best over R from half to twice `r0`
+    /// (and no tighter than a road turns, [`super::MIN_RADIUS_M`]).
     fn best_radius(&self, r0: f64, l: f64) -> Option<TransitionCurve> {
         let score = |r: f64| self.rss(r, l).unwrap_or(f64::INFINITY);
-        // No road turns tighter than MIN_RADIUS_M (each refinement brackets about the
-        // last radius, and a turn's transitions would otherwise walk down by halves).
         let lo = (0.5 * r0).max(super::MIN_RADIUS_M);
         let (r, _) = crate::linkage::brent(score, lo, (2.0 * r0).max(2.0 * lo), 1e-3 * r0);
         let (_, points4, centre) = self.curve(r, l)?;
@@ -240,8 +239,17 @@ impl Bend<'_> {
         (f(radius_m + h) - 2.0 * f(radius_m) + f(radius_m - h)) / (h * h)
     }
 
-    /// Fits the plain tangent arc (L = 0), starting from radius `r0`, and the best curve
-    /// with transitions. Returns both.
+    /// Fits the plain tangent arc (L = 0) and the best curve with transitions, each with
+    /// its radius from half to twice `r0`, the radius of the one circle through the turn.
+    /// Returns both.
+    ///
+    /// Clothoids of length L into an arc of radius R shift it by p = L²/24R, and the one
+    /// circle through such a turn has a radius of about R + p·sec(θ/2)/(sec(θ/2) − 1):
+    /// 4 % above R at the longest clothoids tried, whatever the turn θ. So every search
+    /// brackets the circle's radius, not the last search's result: searches that each
+    /// bracketed the one before walked a turn down by halves, to a 3.3 m clothoid turn at
+    /// Monza's Roggia chicane that missed its vertices by 3.7 m (RMS) and put Monza's
+    /// loss at 15.9 MPG instead of 1.6.
     pub fn fit(&self, r0: f64) -> Option<(TransitionCurve, TransitionCurve)> {
         let plain = self.best_radius(r0, 0.0)?;
         // L up to what leaves the arc a third of the turn: a turn that is all transition
@@ -250,7 +258,7 @@ impl Bend<'_> {
         let mut best = plain;
         for i in 1..=8 {
             let l = l_max * i as f64 / 8.0;
-            if let Some(c) = self.best_radius(plain.radius_m, l) {
+            if let Some(c) = self.best_radius(r0, l) {
                 if c.rss < best.rss {
                     best = c;
                 }
@@ -263,10 +271,9 @@ impl Bend<'_> {
                 (best.transition_m - l_max / 8.0).max(0.0),
                 (best.transition_m + l_max / 8.0).min(l_max),
             );
-            let r = best.radius_m;
-            let f = |l| self.best_radius(r, l).map_or(f64::INFINITY, |c| c.rss);
+            let f = |l| self.best_radius(r0, l).map_or(f64::INFINITY, |c| c.rss);
             let (l, _) = crate::linkage::brent(f, a, b, (2.0f64 / 3.0).powi(6) * (b - a));
-            if let Some(c) = self.best_radius(r, l) {
+            if let Some(c) = self.best_radius(r0, l) {
                 if c.rss < best.rss {
                     best = c;
                 }
