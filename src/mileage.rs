@@ -168,14 +168,9 @@ pub const MIN_REPLICATES: usize = 8;
 ///
 /// When the weights carry at least [`MIN_REPLICATES`] refits of their trace
 /// ([`Weights::replicates`]), the loss is recomputed on each, and the interval is
-/// `M·exp(±1.96·s)`, with `M` the loss and `s` the root-mean-square departure of the
-/// refits' log losses from `ln M`: a refit's turns are segmented afresh, so the pieces of
-/// a turn split in two move together (one tighter, the other wider), as independent
-/// draws cannot. The departure counts the refits' spread and the bias noise gives the
-/// loss alike (`s² = spread² + (mean − ln M)²`): the loss is convex in each radius, so
-/// noisy radii overstate it, and the refits' mean overstates the fit's by about as
-/// much. About their own mean (the spread alone), intervals held the true loss on 93.3 %
-/// of 600 synthetic laps at 0.5 m of noise; about `ln M`, on 95.7 % (`fit-accuracy`).
+/// `M·exp(±1.96·s)`, with `M` the loss and `s` the standard deviation of the refits' log
+/// losses: a refit's turns are segmented afresh, so the pieces of a turn split in two
+/// move together (one tighter, the other wider), as independent draws cannot.
 ///
 /// Otherwise each turn's radius is drawn independently and log-normally from its
 /// standard error ([`draw_interval`]).
@@ -209,8 +204,9 @@ pub fn loss_interval(
         return draw_interval(chassis, linkage, weights, energy, model, seed);
     }
     let n = logs.len() as f64;
-    let s = (logs.iter().map(|x| (x - m.ln()).powi(2)).sum::<f64>() / n).sqrt();
-    Some((m * (-1.96 * s).exp(), m * (1.96 * s).exp()))
+    let mean = logs.iter().sum::<f64>() / n;
+    let sd = (logs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+    Some((m * (-1.96 * sd).exp(), m * (1.96 * sd).exp()))
 }
 
 /// The tightest radius the linkage can steer, metres.
@@ -345,7 +341,7 @@ mod tests {
     }
 
     #[test]
-    fn the_refit_interval_is_the_loss_times_the_refits_rms_departure_in_log_loss() {
+    fn the_refit_interval_is_the_loss_times_the_spread_of_the_refits_log_losses() {
         let (ch, l, e) = psu();
         let at = |r: f64| Weights::from_rows([(Some(r), 40.0), (None, 960.0)]).unwrap();
         let refits: Vec<Weights> = [18.0, 20.0, 22.0, 25.0, 30.0, 19.0, 21.0, 24.0]
@@ -357,9 +353,10 @@ mod tests {
                 .unwrap()
                 .mpg_lost
         };
-        let m = loss(&at(21.0));
         let logs: Vec<f64> = refits.iter().map(|w| loss(w).ln()).collect();
-        let sd = (logs.iter().map(|x| (x - m.ln()).powi(2)).sum::<f64>() / 8.0).sqrt();
+        let mean = logs.iter().sum::<f64>() / 8.0;
+        let sd = (logs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / 7.0).sqrt();
+        let m = loss(&at(21.0));
         let (lo, hi) = loss_interval(
             &ch,
             &l,
