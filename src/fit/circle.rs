@@ -90,6 +90,15 @@ pub struct Circle {
     pub unit_covariance: [[f64; 3]; 3],
 }
 
+/// The mean of some points (NaN for none).
+pub fn centroid(points: &[[f64; 2]]) -> [f64; 2] {
+    let n = points.len() as f64;
+    [
+        points.iter().map(|p| p[0]).sum::<f64>() / n,
+        points.iter().map(|p| p[1]).sum::<f64>() / n,
+    ]
+}
+
 /// Taubin's algebraic circle fit (Chernov's formulation). `None` with fewer than three
 /// points or points on a line.
 pub fn taubin(points: &[[f64; 2]]) -> Option<([f64; 2], f64)> {
@@ -98,8 +107,7 @@ pub fn taubin(points: &[[f64; 2]]) -> Option<([f64; 2], f64)> {
         return None;
     }
     let nf = n as f64;
-    let mx = points.iter().map(|p| p[0]).sum::<f64>() / nf;
-    let my = points.iter().map(|p| p[1]).sum::<f64>() / nf;
+    let [mx, my] = centroid(points);
     let (mut mxx, mut myy, mut mxy, mut mxz, mut myz, mut mzz) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
     for p in points {
         let (x, y) = (p[0] - mx, p[1] - my);

@@ -27,17 +27,18 @@
 //!    through the end vertices of the turns on either side. A line's normal faces a turn
 //!    by the direction of travel and the turn's sign.
 //! 4. **Arcs.** Each turn gets a geometric circle fit (Taubin start, else one from the
-//!    turn's path length over its heading change) through every
-//!    original vertex in its span, held tangent to the straights on either side
+//!    turn's path length over its heading change) through every original vertex in its
+//!    span, held tangent to the straights on either side
 //!    ([`circle::geometric`]), each tangency weighted by the inverse variance of its
 //!    line's offset where the arc meets it (a line of few vertices extrapolated far to
 //!    the turn is a weak constraint, and one whose vertices scatter more than the noise
 //!    is weaker by as much). Where no circle of a road's radius fits (vertices bunched
 //!    closer than the noise shows curvature), the circle tangent to both lines through
 //!    their centroid stands in ([`circle::tangent_through`]). A vertex at the turn's
-//!    edge that sits far off the circle belongs to the straight and is dropped. A turn that two circles explain
-//!    significantly better than one (a χ² test on the fall in residuals, every vertex
-//!    of the turn counted) is split, and each part may split once more (`split_turn`):
+//!    edge that sits far off the circle belongs to the straight and is dropped. A turn
+//!    that two circles explain significantly better than one (a χ² test on the fall in
+//!    residuals, every vertex of the turn counted) is split, and each part may split
+//!    once more (`split_turn`):
 //!    compound turns of two or three radii, and turns the trace merged across a short
 //!    straight. A turn split in two is then refitted as one compound curve: two arcs
 //!    tangent to each other where they meet and each to its own line, three parameters
@@ -579,12 +580,6 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
                 pts.pop();
             }
         }
-        let ends = (!runs.is_empty()).then(|| {
-            [
-                keep[runs[(k + runs.len() - 1) % runs.len()].last],
-                keep[runs[k % runs.len()].first],
-            ]
-        });
         // A straight drawn as one edge (or one vertex between two long edges), or whose
         // own vertices lie within the thinning edge of each other, bunched at one end of
         // its chord: its line runs through the turns' end vertices too. Two vertices 5 m
@@ -597,7 +592,11 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
                 .fold(0.0f64, f64::max)
         };
         let bunched = pts.len() < 2 || (!logged && pts.len() <= 8 && span(&pts) < thin_edge_m);
-        if let Some(ends) = ends.filter(|_| bunched) {
+        if bunched && !runs.is_empty() {
+            let ends = [
+                keep[runs[(k + runs.len() - 1) % runs.len()].last],
+                keep[runs[k % runs.len()].first],
+            ];
             if k > 0 || w.closed {
                 pts.push(w.pts[ends[0]]);
             }
@@ -632,20 +631,19 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
                 .weighted(f.weight_at(p_out, sigma))
         });
         let tangents: Vec<Line> = entry.iter().chain(exit.iter()).copied().collect();
-        let guess = initial_guess(&pts, run, &w, &keep);
-        let path = path_guess(&pts, run, &w, &keep);
+        // The fit starts from Taubin's circle, else from the turn's path; should the
+        // Taubin start's fit fail, the path's is tried too.
+        let taubin_start = taubin(&pts).filter(|g| g.1.is_finite() && g.1 < 1e5);
+        let path = || path_guess(&pts, run, &w, &keep);
+        let guess = taubin_start.unwrap_or_else(path);
         let mut circle = fit_circle(&pts, &tangents, guess)
-            .or_else(|| fit_circle(&pts, &tangents, path))
+            .or_else(|| taubin_start.and_then(|_| fit_circle(&pts, &tangents, path())))
             .or_else(|| {
                 // Vertices too close together to show the turn's curvature under the
                 // noise (a 12 m corner drawn as three vertices in 3 m, at 1 m of noise,
                 // fits a circle under a metre): the circle tangent to both lines through
                 // their centroid.
-                let n = pts.len() as f64;
-                let c = [
-                    pts.iter().map(|p| p[0]).sum::<f64>() / n,
-                    pts.iter().map(|p| p[1]).sum::<f64>() / n,
-                ];
+                let c = circle::centroid(&pts);
                 let [en, ex] = tangents[..] else { return None };
                 fit_circle(&[c], &tangents, circle::tangent_through(&en, &ex, c)?)
             });
@@ -1735,9 +1733,7 @@ fn fit_line(pts: &[[f64; 2]]) -> Option<StraightFit> {
     if pts.len() < 2 {
         return None;
     }
-    let n = pts.len() as f64;
-    let mx = pts.iter().map(|p| p[0]).sum::<f64>() / n;
-    let my = pts.iter().map(|p| p[1]).sum::<f64>() / n;
+    let [mx, my] = circle::centroid(pts);
     let (mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0);
     for p in pts {
         let (x, y) = (p[0] - mx, p[1] - my);
@@ -1765,15 +1761,6 @@ fn fit_line(pts: &[[f64; 2]]) -> Option<StraightFit> {
         centroid: [mx, my],
         stt,
     })
-}
-
-fn initial_guess(pts: &[[f64; 2]], run: &Run, w: &Work, keep: &[usize]) -> ([f64; 2], f64) {
-    if let Some((c, r)) = taubin(pts) {
-        if r.is_finite() && r < 1e5 {
-            return (c, r);
-        }
-    }
-    path_guess(pts, run, w, keep)
 }
 
 /// A turn's circle from the heading change over its path: r ≈ path length / turn.
