@@ -544,8 +544,10 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
     }
 
     // Straights between runs: kept-vertex ranges, then lines through every original
-    // vertex between the turns.
-    let orig_range = |a_kept: usize, b_kept: usize| keep[a_kept]..=keep[b_kept];
+    // vertex between the turns. Each turn's own vertices, `ends[k]`, are those from its
+    // first to its last kept vertex, and those of a bunched straight next to it (below).
+    let mut ends: Vec<(usize, usize)> =
+        runs.iter().map(|r| (keep[r.first], keep[r.last])).collect();
     let mut lines: Vec<Option<StraightFit>> = Vec::with_capacity(runs.len() + 1);
     for k in 0..=runs.len() {
         if w.closed && k == runs.len() && k > 0 {
@@ -553,33 +555,30 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
             lines.push(lines[0]);
             break;
         }
-        let lo = if k == 0 {
-            0
-        } else {
-            keep[runs[k - 1].last] + 1
-        };
+        let lo = if k == 0 { 0 } else { ends[k - 1].1 + 1 };
         let hi = if k == runs.len() {
             w.pts.len() - 1
         } else {
-            keep[runs[k].first].saturating_sub(1)
+            ends[k].0.saturating_sub(1)
         };
-        let mut pts: Vec<[f64; 2]> = if lo <= hi {
-            w.pts[lo..=hi].to_vec()
-        } else {
-            Vec::new()
-        };
-        if w.closed && !runs.is_empty() && k == 0 {
-            // The straight across the cut is one straight: fit it from both sides.
-            let (lo2, hi2) = (keep[runs[runs.len() - 1].last] + 1, w.pts.len() - 1);
-            if lo2 <= hi2 {
-                pts.extend_from_slice(&w.pts[lo2..=hi2]);
-            }
-            // The cut's point opens and closes the working polyline: count it once, or a
+        // The straight's vertices in the order of travel.
+        let mut idx: Vec<usize> = (lo..=hi).collect();
+        let across_cut = w.closed && !runs.is_empty() && k == 0;
+        if across_cut {
+            // The straight across the cut is one straight: fit it from both sides. The
+            // cut's point closes and opens the working polyline: count it once, or a
             // straight drawn as the one cut edge gets a line through a single point.
-            if pts.len() >= 2 && dist(pts[0], pts[pts.len() - 1]) < 1e-9 {
-                pts.pop();
+            let mut tail: Vec<usize> = (ends[runs.len() - 1].1 + 1..w.pts.len()).collect();
+            let last = w.pts.len() - 1;
+            if !idx.is_empty() && tail.last() == Some(&last) && dist(w.pts[0], w.pts[last]) < 1e-9 {
+                tail.pop();
             }
+            tail.extend(idx);
+            idx = tail;
         }
+        // The turns before and after it.
+        let before = (k > 0 || across_cut).then(|| (k + runs.len() - 1) % runs.len());
+        let after = (k < runs.len()).then_some(k);
         // A straight drawn as one edge (or one vertex between two long edges), or whose
         // own vertices lie within the thinning edge of each other, bunched at one end of
         // its chord: its line runs through the turns' end vertices too. Two vertices 5 m
@@ -591,17 +590,41 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
                 .flat_map(|a| p.iter().map(move |b| dist(*a, *b)))
                 .fold(0.0f64, f64::max)
         };
-        let bunched = pts.len() < 2 || (!logged && pts.len() <= 8 && span(&pts) < thin_edge_m);
-        if bunched && !runs.is_empty() {
-            let ends = [
-                keep[runs[(k + runs.len() - 1) % runs.len()].last],
-                keep[runs[k % runs.len()].first],
-            ];
-            if k > 0 || w.closed {
-                pts.push(w.pts[ends[0]]);
+        let own: Vec<[f64; 2]> = idx.iter().map(|&i| w.pts[i]).collect();
+        let bunched = own.len() < 2 || (!logged && own.len() <= 8 && span(&own) < thin_edge_m);
+        if bunched && !logged && !runs.is_empty() {
+            // Its vertices within the thinning edge of a turn's end vertex are that
+            // turn's: thinning passed over them, and they lie on the turn. A 15 m corner
+            // drawn as five vertices in 10 m kept one of them for its run; the four others
+            // were its straights' (two each), which put both lines through the corner, and
+            // no circle tangent to them fitted it (the turn came out 103 m, turning 84°
+            // for 65°).
+            let near = |i: usize, end: usize| dist(w.pts[i], w.pts[end]) < thin_edge_m;
+            if let Some(b) = before {
+                while idx
+                    .first()
+                    .is_some_and(|&i| i == ends[b].1 + 1 && near(i, ends[b].1))
+                {
+                    ends[b].1 = idx.remove(0);
+                }
             }
-            if k < runs.len() || w.closed {
-                pts.push(w.pts[ends[1]]);
+            if let Some(a) = after {
+                while let Some(&i) = idx
+                    .last()
+                    .filter(|&&i| i + 1 == ends[a].0 && near(i, ends[a].0))
+                {
+                    ends[a].0 = i;
+                    idx.pop();
+                }
+            }
+        }
+        let mut pts: Vec<[f64; 2]> = idx.iter().map(|&i| w.pts[i]).collect();
+        if bunched && !runs.is_empty() {
+            if let Some(b) = before {
+                pts.push(w.pts[ends[b].1]);
+            }
+            if let Some(a) = after {
+                pts.push(w.pts[ends[a].0]);
             }
         }
         lines.push(fit_line(&pts));
@@ -616,7 +639,7 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         dof += l.count.saturating_sub(2);
     }
     for (k, run) in runs.iter().enumerate() {
-        let range = orig_range(run.first, run.last);
+        let range = ends[k].0..=ends[k].1;
         let full_pts: Vec<[f64; 2]> = w.pts[range.clone()].to_vec();
         let mut pts = full_pts.clone();
         let mut lo_idx = *range.start();
@@ -674,8 +697,7 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         });
         // Extents: tangent points on the lines, else the middle of the edge to the
         // neighbouring turn.
-        let first = keep[run.first];
-        let last = keep[run.last];
+        let (first, last) = ends[k];
         let lo_edge = first.saturating_sub(3);
         let hi_edge = (last + 3).min(w.pts.len() - 1);
         let start_of = |c: &circle::Circle| match &entry {

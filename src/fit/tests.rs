@@ -522,3 +522,45 @@ fn a_tight_corner_traced_every_few_metres_is_found_with_its_radius() {
         "median {median:.3}, worst {worst:.3}"
     );
 }
+
+#[test]
+fn a_bunched_straights_vertices_by_a_corner_are_the_corners() {
+    // Part of a synthetic hand trace at 0.5 m of noise (seed 7, course 55): a corner of
+    // 14.9 m turning 64.5° drawn as five vertices in 10 m, between straights of 226 m and
+    // 183 m drawn as one edge each. Thinning (5 m edges) kept one of the five for the
+    // turn; the four others were the straights' (two each), bunched at the corner. Each
+    // line ran through two of the corner's vertices, and the turn came out 103 m, turning
+    // 84° over 103 m. As the corner's own, they make it 8.7 m, turning 60° over 10 m.
+    let pts = vec![
+        [256.4, 98.8],
+        [265.9, 100.4],
+        [270.4, 99.9],
+        [276.7, 97.5],
+        [284.6, 93.4],
+        [463.7, -74.2],
+        [467.3, -75.4],
+        [468.7, -77.5],
+        [471.1, -76.9],
+        [473.1, -76.2],
+        [645.2, -10.3],
+        [657.6, -3.3],
+        [662.4, 1.4],
+        [665.5, 5.1],
+        [667.8, 12.7],
+    ];
+    let f = fit(
+        &course(pts, false),
+        &FitOptions {
+            noise_m: 0.5,
+            ..FitOptions::default()
+        },
+    );
+    let corner = f
+        .segments
+        .iter()
+        .find(|s| s.kind == SegmentKind::Arc && s.turn_rad > 40f64.to_radians())
+        .expect("the corner is found");
+    let r = corner.radius_m.unwrap();
+    assert!(r > 14.9 / 2.0 && r < 14.9 * 2.0, "{corner:?}");
+    assert!(corner.length_m < 2.0 * 16.7, "{corner:?}");
+}
