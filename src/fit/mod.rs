@@ -534,7 +534,14 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         })
         .collect();
     let edge_len = |i: usize| dist(kp(i), kp(i + 1));
-    let mut runs = find_runs(&theta, &edge_len, sigma_turn, options);
+    // A logged trace's simplified vertices keep its gentle bends' (there the cap raised
+    // the mileage error of synthetic logged laps at 0.1 m of noise from 2.4 % to 3.1 %).
+    let max_bend_m = if logged {
+        f64::INFINITY
+    } else {
+        MAX_BEND_RADIUS_M
+    };
+    let mut runs = find_runs(&theta, &edge_len, sigma_turn, max_bend_m, options);
     if !logged {
         // A logged trace's moving average spreads every turn's ends over its neighbours:
         // there a vertex that turns little is still the turn's (trimming them on logged
@@ -1433,6 +1440,18 @@ fn point_at(w: &Work, s: f64) -> [f64; 2] {
     [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]
 }
 
+/// A hand trace's vertex seeds a turn only where it bends tighter than this: its edges'
+/// mean length over its heading change, metres. On edges of 120 m at 0.5 m of noise a heading change
+/// of 1° is three deviations, and two such vertices on a 250 m straight of a synthetic
+/// hand trace joined a 211 m arc to the 24 m corner beyond it: one run, whose second
+/// circle spanned straight and corner at 474 m. A bend of 2 km costs a car a 4 400th of
+/// what a 30 m corner does per metre (the loss goes as 1/R²). Measured on 1 200 laps
+/// (`fit-accuracy --courses 300`, seeds 7, 11, 13 and 17): phantoms fell from 72, 122 and
+/// 276 to 63, 106 and 260 at 0.5, 1 and 2 m of noise, recall rose by up to 0.4 points,
+/// and the median mileage error moved by 0.05 points at most (1 000 m cut phantoms more
+/// but raised the error at 2 m from 13.7 % to 14.0 %).
+const MAX_BEND_RADIUS_M: f64 = 2000.0;
+
 /// How many of its own heading deviations a vertex between two runs of one sign may
 /// turn short of their curvature and still be bridged as one turn (see `find_runs`).
 /// Measured on 600 synthetic hand-traced laps (`fit-accuracy --courses 300`, seeds 7
@@ -1467,6 +1486,7 @@ fn find_runs(
     theta: &[f64],
     edge_len: &dyn Fn(usize) -> f64,
     sigma: f64,
+    max_bend_m: f64,
     options: &FitOptions,
 ) -> Vec<Run> {
     let m = theta.len();
@@ -1510,7 +1530,14 @@ fn find_runs(
             }
             let share = sum.abs() / (b - a + 1) as f64 / 3.0;
             for i in a..=b {
-                if theta[i] * sum > 0.0 && theta[i].abs() >= share && zab.abs() > z[i].abs() {
+                // A vertex whose own edges bend it gentler than any road is steered is a
+                // straight's, however significant its heading change on long edges.
+                let bends = 0.5 * (edge_len(i - 1) + edge_len(i)) < max_bend_m * theta[i].abs();
+                if theta[i] * sum > 0.0
+                    && theta[i].abs() >= share
+                    && zab.abs() > z[i].abs()
+                    && bends
+                {
                     z[i] = zab;
                 }
             }

@@ -455,7 +455,13 @@ fn a_vertex_that_turns_like_a_straight_is_no_bridge_between_two_turns() {
     // vertex of one turn.
     let theta = [0.0, 0.2, 0.2, 0.2, -0.01, 0.2, 0.2, 0.2, 0.0];
     for (edge_m, turns) in [(60.0, 2), (8.0, 1)] {
-        let runs = find_runs(&theta, &|_| edge_m, 0.5, &FitOptions::default());
+        let runs = find_runs(
+            &theta,
+            &|_| edge_m,
+            0.5,
+            MAX_BEND_RADIUS_M,
+            &FitOptions::default(),
+        );
         assert_eq!(runs.len(), turns, "{edge_m} m edges: {runs:?}");
     }
 }
@@ -563,4 +569,58 @@ fn a_bunched_straights_vertices_by_a_corner_are_the_corners() {
     let r = corner.radius_m.unwrap();
     assert!(r > 14.9 / 2.0 && r < 14.9 * 2.0, "{corner:?}");
     assert!(corner.length_m < 2.0 * 16.7, "{corner:?}");
+}
+
+#[test]
+fn a_straights_vertex_that_turns_a_degree_on_long_edges_does_not_join_two_turns() {
+    // Part of a synthetic hand trace at 0.5 m of noise (seed 11, course 22): a 211 m arc,
+    // a 250 m straight drawn with two vertices that turn 1–2° on edges of 120 m
+    // (significant at that length), and a 24 m corner turning 33° drawn with two
+    // vertices 4.6 m apart. The straight's vertices joined arc and corner into one turn,
+    // whose second circle spanned straight and corner: 474 m over 372 m, 7.8 m rms.
+    let pts = vec![
+        [214.3, 793.9],
+        [136.3, 850.7],
+        [89.8, 880.4],
+        [52.1, 895.3],
+        [27.1, 900.1],
+        [4.3, 903.5],
+        [-45.3, 898.3],
+        [-94.3, 881.4],
+        [-146.4, 846.8],
+        [-174.3, 816.3],
+        [-188.3, 793.0],
+        [-208.3, 746.5],
+        [-251.4, 635.6],
+        [-297.2, 509.6],
+        [-298.1, 505.1],
+        [-239.5, 229.8],
+        [-214.9, 116.3],
+        [-188.8, -8.4],
+        [-184.0, -27.1],
+        [-180.8, -33.9],
+    ];
+    let f = fit(
+        &course(pts, false),
+        &FitOptions {
+            noise_m: 0.5,
+            ..FitOptions::default()
+        },
+    );
+    let arcs: Vec<&Segment> = f
+        .segments
+        .iter()
+        .filter(|s| s.kind == SegmentKind::Arc)
+        .collect();
+    assert_eq!(arcs.len(), 2, "{arcs:?}");
+    let corner = arcs[1];
+    let turn = corner.turn_rad.to_degrees();
+    assert!((25.0..45.0).contains(&turn), "{corner:?}");
+    assert!(corner.length_m < 100.0, "{corner:?}");
+    // The arc before it keeps its radius.
+    assert!(
+        (arcs[0].radius_m.unwrap() - 211.0).abs() < 20.0,
+        "{:?}",
+        arcs[0]
+    );
 }
