@@ -599,7 +599,8 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         };
         let own: Vec<[f64; 2]> = idx.iter().map(|&i| w.pts[i]).collect();
         let bunched = own.len() < 2 || (!logged && own.len() <= 8 && span(&own) < thin_edge_m);
-        if bunched && !logged && !runs.is_empty() {
+        let chord = bunched && !runs.is_empty();
+        if chord && !logged {
             // Its vertices within the thinning edge of a turn's end vertex are that
             // turn's: thinning passed over them, and they lie on the turn. A 15 m corner
             // drawn as five vertices in 10 m kept one of them for its run; the four others
@@ -626,7 +627,7 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
             }
         }
         let mut pts: Vec<[f64; 2]> = idx.iter().map(|&i| w.pts[i]).collect();
-        if bunched && !runs.is_empty() {
+        if chord {
             if let Some(b) = before {
                 pts.push(w.pts[ends[b].1]);
             }
@@ -1441,15 +1442,15 @@ fn point_at(w: &Work, s: f64) -> [f64; 2] {
 }
 
 /// A hand trace's vertex seeds a turn only where it bends tighter than this: its edges'
-/// mean length over its heading change, metres. On edges of 120 m at 0.5 m of noise a heading change
-/// of 1° is three deviations, and two such vertices on a 250 m straight of a synthetic
-/// hand trace joined a 211 m arc to the 24 m corner beyond it: one run, whose second
-/// circle spanned straight and corner at 474 m. A bend of 2 km costs a car a 4 400th of
-/// what a 30 m corner does per metre (the loss goes as 1/R²). Measured on 1 200 laps
-/// (`fit-accuracy --courses 300`, seeds 7, 11, 13 and 17): phantoms fell from 72, 122 and
-/// 276 to 63, 106 and 260 at 0.5, 1 and 2 m of noise, recall rose by up to 0.4 points,
-/// and the median mileage error moved by 0.05 points at most (1 000 m cut phantoms more
-/// but raised the error at 2 m from 13.7 % to 14.0 %).
+/// mean length over its heading change, metres. On edges of 120 m at 0.5 m of noise a
+/// heading change of 1° is three deviations, and two such vertices on a 250 m straight
+/// of a synthetic hand trace joined a 211 m arc to the 24 m corner beyond it: one run,
+/// whose second circle spanned straight and corner at 474 m. A bend of 2 km costs a car
+/// a 4 400th of what a 30 m corner does per metre (the loss goes as 1/R²). Measured on
+/// 1 200 laps (`fit-accuracy --courses 300`, seeds 7, 11, 13 and 17): phantoms fell from
+/// 72, 122 and 276 to 63, 106 and 260 at 0.5, 1 and 2 m of noise, recall rose by up to
+/// 0.4 points, and the median mileage error moved by 0.05 points at most (1 000 m cut
+/// phantoms more but raised the error at 2 m from 13.7 % to 14.0 %).
 const MAX_BEND_RADIUS_M: f64 = 2000.0;
 
 /// How many of its own heading deviations a vertex between two runs of one sign may

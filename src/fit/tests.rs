@@ -1,6 +1,17 @@
 use super::*;
 use crate::course::{Course, Projection};
 
+/// `fit` with the trace's noise given as `noise_m`.
+fn fit_at(course: &Course, noise_m: f64) -> FittedCourse {
+    fit(
+        course,
+        &FitOptions {
+            noise_m,
+            ..FitOptions::default()
+        },
+    )
+}
+
 fn course(points: Vec<[f64; 2]>, closed: bool) -> Course {
     let length_m = crate::course::polyline_length(&points, closed);
     Course {
@@ -99,13 +110,7 @@ fn clothoid_transitions_are_found_with_their_length_and_the_arc_radius() {
     ];
     let pieces: Vec<Piece> = side.iter().cycle().take(16).copied().collect();
     let syn = trace(pieces, 0.0, &mut crate::rng::Rng::new(5));
-    let f = fit(
-        &course(syn.trace_xy.clone(), true),
-        &FitOptions {
-            noise_m: 0.05,
-            ..FitOptions::default()
-        },
-    );
+    let f = fit_at(&course(syn.trace_xy.clone(), true), 0.05);
     let kinds: Vec<SegmentKind> = f.segments.iter().map(|s| s.kind).collect();
     let transitions: Vec<&Segment> = f
         .segments
@@ -157,13 +162,7 @@ fn fitted_lap(
         noise_m,
         &mut crate::rng::Rng::new(seed),
     );
-    let f = fit(
-        &course(syn.trace_xy.clone(), true),
-        &FitOptions {
-            noise_m,
-            ..FitOptions::default()
-        },
-    );
+    let f = fit_at(&course(syn.trace_xy.clone(), true), noise_m);
     f.segments
         .into_iter()
         .filter(|s| s.kind == SegmentKind::Arc)
@@ -409,13 +408,7 @@ fn a_split_turn_begins_and_ends_where_its_outer_circles_meet_the_lines() {
         let syn =
             crate::synthetic::trace(corner_lap(4, &corner), 0.5, &mut crate::rng::Rng::new(seed));
         let c = course(syn.trace_xy.clone(), true);
-        let f = fit(
-            &c,
-            &FitOptions {
-                noise_m: 0.5,
-                ..FitOptions::default()
-            },
-        );
+        let f = fit_at(&c, 0.5);
         // Distances along the trace's chords are a little shorter than along the lap.
         let scale = c.length_m / lap_m;
         for k in 0..4 {
@@ -554,13 +547,7 @@ fn a_bunched_straights_vertices_by_a_corner_are_the_corners() {
         [665.5, 5.1],
         [667.8, 12.7],
     ];
-    let f = fit(
-        &course(pts, false),
-        &FitOptions {
-            noise_m: 0.5,
-            ..FitOptions::default()
-        },
-    );
+    let f = fit_at(&course(pts, false), 0.5);
     let corner = f
         .segments
         .iter()
@@ -600,13 +587,7 @@ fn a_straights_vertex_that_turns_a_degree_on_long_edges_does_not_join_two_turns(
         [-184.0, -27.1],
         [-180.8, -33.9],
     ];
-    let f = fit(
-        &course(pts, false),
-        &FitOptions {
-            noise_m: 0.5,
-            ..FitOptions::default()
-        },
-    );
+    let f = fit_at(&course(pts, false), 0.5);
     let arcs: Vec<&Segment> = f
         .segments
         .iter()
