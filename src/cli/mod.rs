@@ -905,7 +905,7 @@ fn weights_cmd(cli: &Cli, a: &WeightsArgs) -> Result<WeightsOut> {
                 }
                 text += &format!(
                     ",{},{},\n",
-                    w.straight_weight() * w.total_length_m(),
+                    w.straight_length_m(),
                     w.straight_weight()
                 );
                 write_text(out, &text)?;

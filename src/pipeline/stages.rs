@@ -236,7 +236,7 @@ pub fn weights_table(w: &Weights, bin_edges_m: &[f64]) -> Table {
     let mut bin: Vec<String> = t.iter().map(|t| bin_of(t.radius_m)).collect();
     radius.push(None);
     se.push(None);
-    length.push(w.straight_weight() * w.total_length_m());
+    length.push(w.straight_length_m());
     weight.push(w.straight_weight());
     bin.push("straight".to_string());
     let histogram: Vec<serde_json::Value> = bins

@@ -328,6 +328,10 @@ impl Weights {
     pub fn straight_weight(&self) -> f64 {
         self.straight_length_m / self.total_length_m
     }
+    /// Distance driven straight in one lap, metres.
+    pub fn straight_length_m(&self) -> f64 {
+        self.straight_length_m
+    }
     /// Length of one lap, metres.
     pub fn total_length_m(&self) -> f64 {
         self.total_length_m
