@@ -586,27 +586,17 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         // The turns before and after it.
         let before = (k > 0 || across_cut).then(|| (k + runs.len() - 1) % runs.len());
         let after = (k < runs.len()).then_some(k);
-        // A straight drawn as one edge (or one vertex between two long edges), or whose
-        // own vertices lie within the thinning edge of each other, bunched at one end of
-        // its chord: its line runs through the turns' end vertices too. Two vertices 5 m
-        // apart at 2 m of noise leave its direction ±30° uncertain, where the chord of
-        // 120 m to the other turn fixes it. (Vertices farther apart keep their own line: a
-        // turn's end vertex, off the line by a clothoid's offset, would tilt it.)
-        let span = |p: &[[f64; 2]]| {
-            p.iter()
-                .flat_map(|a| p.iter().map(move |b| dist(*a, *b)))
-                .fold(0.0f64, f64::max)
-        };
-        let own: Vec<[f64; 2]> = idx.iter().map(|&i| w.pts[i]).collect();
-        let bunched = own.len() < 2 || (!logged && own.len() <= 8 && span(&own) < thin_edge_m);
-        let chord = bunched && !runs.is_empty();
-        if chord && !logged {
-            // Its vertices within the thinning edge of a turn's end vertex are that
-            // turn's: thinning passed over them, and they lie on the turn. A 15 m corner
-            // drawn as five vertices in 10 m kept one of them for its run; the four others
-            // were its straights' (two each), which put both lines through the corner, and
-            // no circle tangent to them fitted it (the turn came out 103 m, turning 84°
-            // for 65°).
+        // On a hand trace, a straight's vertices within the thinning edge of a turn's end
+        // vertex are that turn's: thinning passed over them, and they lie on the turn.
+        // A 15 m corner drawn as five vertices in 10 m kept one of them for its run; the
+        // four others were its straights' (two each), which put both lines through the
+        // corner, and no circle tangent to them fitted it (the turn came out 103 m,
+        // turning 84° for 65°). Taking them from a straight of its own vertices too (not
+        // only from one bunched at the corner) lowered the median mileage error over
+        // 1 200 synthetic laps from 5.58 / 8.17 / 13.70 % to 5.49 / 7.26 / 13.01 % at
+        // 0.5 / 1 / 2 m of noise, and the phantom turns from 63 / 106 / 260 to
+        // 57 / 88 / 219.
+        if !logged && !runs.is_empty() {
             let near = |i: usize, end: usize| dist(w.pts[i], w.pts[end]) < thin_edge_m;
             if let Some(b) = before {
                 while idx
@@ -626,7 +616,20 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
                 }
             }
         }
+        // A straight drawn as one edge (or one vertex between two long edges), or whose
+        // own vertices lie within the thinning edge of each other, bunched at one end of
+        // its chord: its line runs through the turns' end vertices too. Two vertices 5 m
+        // apart at 2 m of noise leave its direction ±30° uncertain, where the chord of
+        // 120 m to the other turn fixes it. (Vertices farther apart keep their own line: a
+        // turn's end vertex, off the line by a clothoid's offset, would tilt it.)
+        let span = |p: &[[f64; 2]]| {
+            p.iter()
+                .flat_map(|a| p.iter().map(move |b| dist(*a, *b)))
+                .fold(0.0f64, f64::max)
+        };
         let mut pts: Vec<[f64; 2]> = idx.iter().map(|&i| w.pts[i]).collect();
+        let bunched = pts.len() < 2 || (!logged && pts.len() <= 8 && span(&pts) < thin_edge_m);
+        let chord = bunched && !runs.is_empty();
         if chord {
             if let Some(b) = before {
                 pts.push(w.pts[ends[b].1]);

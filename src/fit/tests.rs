@@ -559,6 +559,51 @@ fn a_bunched_straights_vertices_by_a_corner_are_the_corners() {
 }
 
 #[test]
+fn a_straights_vertices_by_a_corner_are_the_corners() {
+    // Part of a synthetic hand trace at 0.5 m of noise (seed 13, course 22): a 103 m arc,
+    // a 329 m straight, then a corner of 12.3 m turning 28.5° drawn as three vertices
+    // within 3.7 m, 7 m past the straight's last vertex. Thinning (5 m edges) kept the
+    // first of the three for the turn and gave the other two to the next straight, which
+    // runs on for 188 m. The turn's one vertex lay 0.9 m outside the two lines, where no
+    // circle tangent to both passes: it came out a 159 m arc ending 30 m before the
+    // corner. The three are too close together to fix the radius (it comes out 3–5 m),
+    // but the turn is where it is and no wider than it.
+    let pts = vec![
+        [351.1, 5.3],
+        [376.0, 17.9],
+        [386.7, 24.7],
+        [398.5, 37.7],
+        [414.2, 62.9],
+        [419.6, 79.4],
+        [439.1, 198.2],
+        [471.7, 419.1],
+        [473.6, 425.9],
+        [473.0, 426.7],
+        [471.3, 428.9],
+        [408.0, 605.9],
+        [391.5, 653.0],
+        [384.3, 667.5],
+        [370.4, 683.3],
+        [360.0, 691.5],
+    ];
+    let corner_at = [472.8, 426.8];
+    let f = fit_at(&course(pts.clone(), false), 0.5);
+    let c = course(pts, false);
+    let arcs: Vec<&Segment> = f
+        .segments
+        .iter()
+        .filter(|s| s.kind == SegmentKind::Arc)
+        .collect();
+    let corner = arcs
+        .iter()
+        .find(|s| dist(c.point_at(0.5 * (s.start_m + s.end_m)), corner_at) < 10.0)
+        .unwrap_or_else(|| panic!("no arc at the corner: {arcs:?}"));
+    assert!(corner.turn_rad > 20f64.to_radians(), "{corner:?}");
+    assert!(corner.length_m < 20.0, "{corner:?}");
+    assert!(corner.radius_m.unwrap() < 2.0 * 12.3, "{corner:?}");
+}
+
+#[test]
 fn a_straights_vertex_that_turns_a_degree_on_long_edges_does_not_join_two_turns() {
     // Part of a synthetic hand trace at 0.5 m of noise (seed 11, course 22): a 211 m arc,
     // a 250 m straight drawn with two vertices that turn 1–2° on edges of 120 m
