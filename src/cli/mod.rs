@@ -903,11 +903,7 @@ fn weights_cmd(cli: &Cli, a: &WeightsArgs) -> Result<WeightsOut> {
                         t.radius_se_m.map_or(String::new(), |v| v.to_string())
                     );
                 }
-                text += &format!(
-                    ",{},{},\n",
-                    w.straight_length_m(),
-                    w.straight_weight()
-                );
+                text += &format!(",{},{},\n", w.straight_length_m(), w.straight_weight());
                 write_text(out, &text)?;
             }
             _ => bail!("{}: --out must end in .parquet or .csv", out.display()),
