@@ -501,7 +501,11 @@ fn synthetic_accuracy_holds_its_measured_floor() {
     // median radius error 5.3 %, SE coverage 95.1 %, mileage intervals holding the true
     // loss on 19 of 20 courses with a median width of 84 %; with each turn's arcs turning
     // no further than its lines, mileage error 5.6 %, intervals holding 20 of 20 with a
-    // median width of 54 %.
+    // median width of 54 %. Session 10: with a straight's vertices by a turn the turn's
+    // and a chicane's poorly drawn half touching its other half (fit v22–v23), mileage
+    // error 4.7 %, and the refits' spread alone held the true loss on 18 of 20 (91.8 % of
+    // 1 200 laps, 93.1 % before); with Student's t and the single-arc turns' propagated
+    // standard errors as a floor, 19 of 20 (95–98 % of 1 200), median width 46 %.
     let a = ackertrack::synthetic::accuracy(20, 0.5, 1);
     assert!(a.recall >= 0.93, "{a:?}");
     assert!(a.radius_err.0 <= 0.065, "{a:?}");

@@ -75,6 +75,7 @@
 
 pub mod bootstrap;
 pub mod circle;
+pub mod sbend;
 pub mod transition;
 pub mod twoarc;
 
@@ -556,10 +557,14 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
     let mut ends: Vec<(usize, usize)> =
         runs.iter().map(|r| (keep[r.first], keep[r.last])).collect();
     let mut lines: Vec<Option<StraightFit>> = Vec::with_capacity(runs.len() + 1);
+    // Of each line that is a chord through its turns' end vertices, its own vertices (a
+    // chicane's inflection lies among them).
+    let mut chords: Vec<Option<Vec<usize>>> = Vec::with_capacity(runs.len() + 1);
     for k in 0..=runs.len() {
         if w.closed && k == runs.len() && k > 0 {
             // The straight across the cut of a closed lap was fitted whole at k = 0.
             lines.push(lines[0]);
+            chords.push(chords[0].clone());
             break;
         }
         let lo = if k == 0 { 0 } else { ends[k - 1].1 + 1 };
@@ -630,6 +635,7 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         let mut pts: Vec<[f64; 2]> = idx.iter().map(|&i| w.pts[i]).collect();
         let bunched = pts.len() < 2 || (!logged && pts.len() <= 8 && span(&pts) < thin_edge_m);
         let chord = bunched && !runs.is_empty();
+        chords.push(chord.then(|| idx.clone()));
         if chord {
             if let Some(b) = before {
                 pts.push(w.pts[ends[b].1]);
@@ -784,6 +790,7 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
                             s_out: a3,
                             transition: Some((a1, a2.max(a1))),
                             model_var_m2: (1.0 - p_transition) * disagreement,
+                            touching: false,
                         },
                         best.rss,
                     ));
@@ -844,6 +851,7 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
                     s_out: b,
                     transition: None,
                     model_var_m2: part.model_var_m2,
+                    touching: false,
                 });
                 a = b;
             }
@@ -863,8 +871,21 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
             s_out,
             transition: None,
             model_var_m2: model_var_m2 + declined_var_m2,
+            touching: false,
         });
     }
+    touch_chicane_halves(
+        &mut arcs,
+        &Chicane {
+            w: &w,
+            keep: &keep,
+            runs: &runs,
+            lines: &lines,
+            chords: &chords,
+            ends: &ends,
+            sigma,
+        },
+    );
     // The lap's noise from the fits it keeps (a single circle that a split replaced
     // misses by metres, and would make every arc look uncertain).
     for a in arcs.iter().filter(|a| a.circle.rms_m.is_finite()) {
@@ -1081,7 +1102,10 @@ fn clip_to_deflection(arcs: &mut [ArcFit], turns: &Turns) {
         let Some((entry, exit)) = turns.oriented_lines(k) else {
             continue;
         };
-        if arcs[group.clone()].iter().any(|a| a.transition.is_some()) {
+        if arcs[group.clone()]
+            .iter()
+            .any(|a| a.transition.is_some() || a.touching)
+        {
             continue;
         }
         let theta = transition::deflection_near(&entry, &exit, run.sign, run.turn.abs());
@@ -1101,6 +1125,158 @@ fn clip_to_deflection(arcs: &mut [ArcFit], turns: &Turns) {
     }
 }
 
+/// What [`touch_chicane_halves`] needs of the lap: the working polyline, the kept
+/// vertices, the runs, the lines between them (line `k` leads into run `k`), the own
+/// vertices of those that are chords through their turns' end vertices, and each run's
+/// own vertices.
+struct Chicane<'a> {
+    w: &'a Work,
+    keep: &'a [usize],
+    runs: &'a [Run],
+    lines: &'a [Option<StraightFit>],
+    chords: &'a [Option<Vec<usize>>],
+    ends: &'a [(usize, usize)],
+    sigma: f64,
+}
+
+/// Vertices a chicane half may have for [`touch_chicane_halves`] to refit it.
+const TOUCHING_MAX_POINTS: usize = 3;
+
+/// Refits the poorly drawn half of each chicane as the circle that touches its other
+/// half and is tangent to its own straight ([`sbend`]).
+///
+/// A chicane whose halves meet with no vertex between them is fitted as two turns
+/// held tangent to the chord through their end vertices, which is turned from the
+/// tangent at the inflection. A half of at most [`TOUCHING_MAX_POINTS`] vertices, next
+/// to a half of more, is refitted touching that half's circle; the two meet where the
+/// circles touch.
+fn touch_chicane_halves(arcs: &mut [ArcFit], c: &Chicane) {
+    let n = c.runs.len();
+    if n < 2 {
+        return;
+    }
+    // The one arc of each run, if it has one (a split turn or a transition is left be).
+    let mut single: Vec<Option<usize>> = vec![None; n];
+    let mut count = vec![0usize; n];
+    for (i, a) in arcs.iter().enumerate() {
+        count[a.run_index] += 1;
+        single[a.run_index] = Some(i);
+    }
+    for k in 0..n {
+        if count[k] != 1 || arcs[single[k].unwrap()].transition.is_some() {
+            single[k] = None;
+        }
+    }
+    let last = c.w.pts.len() - 1;
+    let v = |i: usize| c.w.pts[i];
+    // Line j lies between run j − 1 and run j (a chicane across a closed lap's cut, at
+    // j = 0, is left be: its two halves lie at the two ends of the working polyline).
+    for j in 1..n {
+        let Some(between) = &c.chords[j] else {
+            continue;
+        };
+        let (a, b) = (j - 1, j);
+        let (Some(ia), Some(ib)) = (single[a], single[b]) else {
+            continue;
+        };
+        if c.runs[a].sign == c.runs[b].sign || arcs[ia].touching {
+            continue;
+        }
+        // The half to refit (the one of fewer vertices), the other, and whether the
+        // refitted one comes after the other.
+        let (na, nb) = (arcs[ia].n_points, arcs[ib].n_points);
+        let (p, ip, ig, after) = match na.cmp(&nb) {
+            std::cmp::Ordering::Greater => (b, ib, ia, true),
+            std::cmp::Ordering::Less => (a, ia, ib, false),
+            std::cmp::Ordering::Equal => continue,
+        };
+        if arcs[ip].n_points > TOUCHING_MAX_POINTS {
+            continue;
+        }
+        // Halves that meet: the chord between their facing end vertices no longer than
+        // twice the mean edge of either (a straight drawn as one long chord between
+        // opposite turns is not a chicane).
+        let mean_edge = |(lo, hi): (usize, usize)| {
+            (hi > lo).then(|| (c.w.s[hi] - c.w.s[lo]) / (hi - lo) as f64)
+        };
+        let edge = mean_edge(c.ends[a])
+            .into_iter()
+            .chain(mean_edge(c.ends[b]))
+            .fold(0.0f64, f64::max);
+        if dist(v(c.ends[a].1), v(c.ends[b].0)) > 2.0 * edge {
+            continue;
+        }
+        let run = &c.runs[p];
+        let (t_in, t_out) = travel(c.w, c.keep, run);
+        let (outer, travel_dir) = if after {
+            (c.lines[p + 1], t_out)
+        } else {
+            (c.lines[p], t_in)
+        };
+        let Some(outer) = outer else { continue };
+        let (lo, hi) = c.ends[p];
+        let points: Vec<[f64; 2]> = c.w.pts[lo..=hi].to_vec();
+        let shared: Vec<[f64; 2]> = between.iter().map(|&i| v(i)).collect();
+        // The tangent point lies between the half's outer end vertex and the next (or,
+        // at an open trace's end, anywhere on the straight ahead).
+        let far = |from: [f64; 2], dir: [f64; 2]| {
+            let k = 1e6 / dir[0].hypot(dir[1]).max(1e-12);
+            [from[0] + k * dir[0], from[1] + k * dir[1]]
+        };
+        let tangent_between = if after {
+            let q = if hi < last {
+                v(hi + 1)
+            } else {
+                far(v(hi), travel_dir)
+            };
+            [v(hi), q]
+        } else {
+            let back = [-travel_dir[0], -travel_dir[1]];
+            let q = if lo > 0 { v(lo - 1) } else { far(v(lo), back) };
+            [q, v(lo)]
+        };
+        let half = sbend::Half {
+            points: &points,
+            shared: &shared,
+            line: outer.towards_centre(travel_dir, run.sign),
+            travel: travel_dir,
+            other: arcs[ig].circle,
+            after,
+            junction_between: [v(c.ends[a].1), v(c.ends[b].0)],
+            tangent_between,
+            slack_m: 2.5 * c.sigma,
+        };
+        let Some(fit) = half.fit() else { continue };
+        // Kept where it fits as well as the noise allows and the vertices hold its
+        // radius to better than its own size (at 2 m of noise, halves of two or three
+        // vertices otherwise came out at the search's 3 m floor).
+        let n_fit = points.len() + shared.len();
+        let se_m = c.sigma * fit.circle.unit_covariance[2][2].sqrt();
+        if !within_noise(fit.rss, c.sigma, n_fit.saturating_sub(1).max(1))
+            || !(se_m < fit.circle.radius_m)
+        {
+            continue;
+        }
+        let span = (c.ends[a].0.saturating_sub(3), (c.ends[b].1 + 3).min(last));
+        let at = |q: [f64; 2]| c.w.project(q, span.0, span.1);
+        let (s_junction, s_tangent) = (at(fit.junction), at(fit.tangent_point));
+        let t = &mut arcs[ip];
+        t.circle = fit.circle;
+        t.n_points = n_fit;
+        // The straight and the other circle each hold it.
+        t.n_lines = 2;
+        t.model_var_m2 = 0.0;
+        t.touching = true;
+        if after {
+            (t.s_in, t.s_out) = (s_junction, s_tangent);
+            arcs[ig].s_out = s_junction;
+        } else {
+            (t.s_in, t.s_out) = (s_tangent, s_junction);
+            arcs[ig].s_in = s_junction;
+        }
+    }
+}
+
 /// A fitted arc of a turn, on the working polyline, before it becomes a segment.
 struct ArcFit {
     circle: circle::Circle,
@@ -1114,6 +1290,9 @@ struct ArcFit {
     transition: Option<(f64, f64)>,
     /// Variance of the radius from the choice of model, m² (see `fit_measured`).
     model_var_m2: f64,
+    /// A chicane half fitted touching its other half ([`touch_chicane_halves`]): its
+    /// turn is not its lines' (one of them is the chord through the inflection).
+    touching: bool,
 }
 
 /// Joins the two circles of a turn split in two into one fitted pair ([`twoarc`]) that

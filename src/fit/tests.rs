@@ -604,6 +604,46 @@ fn a_straights_vertices_by_a_corner_are_the_corners() {
 }
 
 #[test]
+fn a_chicane_half_of_two_vertices_touches_its_other_half() {
+    // Part of a synthetic hand trace at 0.5 m of noise (seed 7, course 19): a 16 m
+    // hairpin, a 74 m straight, then a chicane with no straight between its halves: an
+    // 80 m left turning 61.5° (six vertices) and a 16.5 m right turning 38° (two vertices
+    // in 2.8 m) onto a long straight. The right half was held tangent to the chord
+    // through the halves' facing end vertices, which runs 8° off the tangent at the
+    // inflection, and came out 5.0 m over 2.4 m. Fitted touching the left half's circle
+    // instead, it is no longer squeezed.
+    let pts = vec![
+        [-168.3, 24.2],
+        [-166.5, 21.7],
+        [-164.8, 17.6],
+        [-160.6, 15.6],
+        [-91.5, -14.5],
+        [-77.3, -18.4],
+        [-64.4, -19.9],
+        [-41.1, -17.8],
+        [-30.2, -15.1],
+        [-13.1, -5.4],
+        [-4.5, -0.4],
+        [-1.8, 0.4],
+        [1.4, -0.3],
+        [69.5, 0.5],
+        [239.1, -0.4],
+    ];
+    let f = fit_at(&course(pts, false), 0.5);
+    let right: Vec<&Segment> = f
+        .segments
+        .iter()
+        .filter(|s| s.kind == SegmentKind::Arc && s.turn_rad < 0.0)
+        .collect();
+    let [half] = right[..] else {
+        panic!("one right-hand arc: {right:?}");
+    };
+    let r = half.radius_m.unwrap();
+    assert!(r > 16.5 / 2.0 && r < 16.5 * 2.0, "{half:?}");
+    assert!(half.length_m > 16.5 * 0.664 / 2.0, "{half:?}");
+}
+
+#[test]
 fn a_straights_vertex_that_turns_a_degree_on_long_edges_does_not_join_two_turns() {
     // Part of a synthetic hand trace at 0.5 m of noise (seed 11, course 22): a 211 m arc,
     // a 250 m straight drawn with two vertices that turn 1–2° on edges of 120 m

@@ -68,10 +68,10 @@ fn par_map<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> 
 /// Stage versions: bump one when its code changes what it computes.
 pub const STAGE_VERSIONS: [(&str, u32); 8] = [
     ("ingest", 1),
-    ("fit", 22),
-    ("weights", 3),
+    ("fit", 23),
+    ("weights", 4),
     ("optimize", 1),
-    ("mileage", 2),
+    ("mileage", 3),
     ("season", 1),
     ("summary", 1),
     ("report", 4),

@@ -262,6 +262,10 @@ pub fn weights_table(w: &Weights, bin_edges_m: &[f64]) -> Table {
             serde_json::to_string(&w.replicates().iter().map(Weights::rows).collect::<Vec<_>>())
                 .expect("numbers serialise"),
         )
+        .meta(
+            "split_turns",
+            serde_json::to_string(w.split_turns()).expect("booleans serialise"),
+        )
 }
 
 /// The weights back from their table.
@@ -276,7 +280,11 @@ pub fn weights_from(t: &Table) -> Result<Weights, String> {
         .filter(|(r, _)| r.is_some())
         .map(|(_, s)| s);
     let replicates = replicates_from(t.meta_value("replicates").unwrap_or("[]"))?;
-    Ok(w.with_radius_se(ses).with_replicates(replicates))
+    let split: Vec<bool> = serde_json::from_str(t.meta_value("split_turns").unwrap_or("[]"))
+        .map_err(|e| format!("metadata `split_turns`: {e}"))?;
+    Ok(w.with_radius_se(ses)
+        .with_replicates(replicates)
+        .with_split(split))
 }
 
 /// The refits' weights from a weights table's `replicates` metadata.
@@ -357,5 +365,7 @@ mod tests {
         let wb = weights_from(&through(&weights_table(&w, &[0.0, 50.0, f64::INFINITY]))).unwrap();
         assert_eq!(wb.replicates(), w.replicates());
         assert_eq!(wb.turns(), w.turns());
+        assert_eq!(wb.split_turns(), w.split_turns());
+        assert!(w.split_turns().len() == w.turns().len());
     }
 }

@@ -27,6 +27,9 @@ pub struct Weights {
     /// The same course's weights from each refit of its trace, when it was refitted
     /// (their own `replicates` are empty).
     replicates: Vec<Weights>,
+    /// Per turn, whether it is one of the arcs of a turn fitted as several (their radii
+    /// trade against each other); empty when not known.
+    split: Vec<bool>,
 }
 
 /// Pieces a clothoid transition is weighted as (see [`Weights::from_fit`]).
@@ -139,6 +142,7 @@ impl Weights {
             straight_length_m,
             total_length_m,
             replicates: Vec::new(),
+            split: Vec::new(),
         })
     }
 
@@ -212,17 +216,40 @@ impl Weights {
     pub fn from_fit(course: &FittedCourse) -> Result<Self, WeightsError> {
         let mut rows = Vec::new();
         let mut ses = Vec::new();
+        let mut split = Vec::new();
+        // Arcs that meet another arc of the same direction, with nothing but zero-length
+        // segments between: the arcs of one turn fitted as several.
+        let segs: Vec<_> = course
+            .segments
+            .iter()
+            .filter(|s| s.length_m > 1e-9)
+            .collect();
+        let n = segs.len();
+        let joins = |i: usize, j: usize| {
+            (segs[i].kind, segs[j].kind) == (SegmentKind::Arc, SegmentKind::Arc)
+                && segs[i].direction == segs[j].direction
+        };
+        let wrap = course.closed && n > 2;
+        let in_split = |i: usize| {
+            (i > 0 && joins(i - 1, i))
+                || (i + 1 < n && joins(i, i + 1))
+                || (wrap && i == 0 && joins(n - 1, 0))
+                || (wrap && i + 1 == n && joins(n - 1, 0))
+        };
+        let index_of = |s: &crate::fit::Segment| segs.iter().position(|t| std::ptr::eq(*t, s));
         for s in &course.segments {
             match (s.kind, s.radius_m) {
                 (SegmentKind::Arc, Some(r)) => {
                     rows.push((Some(r), s.length_m));
                     ses.push(s.radius_se_m);
+                    split.push(index_of(s).is_some_and(in_split));
                 }
                 (SegmentKind::Transition, Some(r)) => {
                     let n = TRANSITION_PIECES as f64;
                     for i in 0..TRANSITION_PIECES {
                         rows.push((Some(r * n / (i as f64 + 0.5)), s.length_m / n));
                         ses.push(None);
+                        split.push(false);
                     }
                 }
                 _ => rows.push((None, s.length_m)),
@@ -232,11 +259,34 @@ impl Weights {
         let replicates = course
             .replicates
             .iter()
-            .map(|r| Ok(Self::from_fit(r)?.with_radius_se(std::iter::repeat(None))))
+            .map(|r| {
+                Ok(Self::from_fit(r)?
+                    .with_radius_se(std::iter::repeat(None))
+                    .with_split(Vec::new()))
+            })
             .collect::<Result<_, WeightsError>>()?;
         Ok(Self::from_rows(rows)?
             .with_radius_se(ses)
-            .with_replicates(replicates))
+            .with_replicates(replicates)
+            .with_split(split))
+    }
+
+    /// The same weights with each turn marked as one of the arcs of a turn fitted as
+    /// several, or not (in turn order).
+    pub fn with_split(mut self, split: Vec<bool>) -> Self {
+        self.split = split;
+        self
+    }
+
+    /// Whether turn `i` is one of the arcs of a turn fitted as several (false when not
+    /// known).
+    pub fn in_split_turn(&self, i: usize) -> bool {
+        self.split.get(i).copied().unwrap_or(false)
+    }
+
+    /// [`Weights::in_split_turn`] for every turn, when known (empty otherwise).
+    pub fn split_turns(&self) -> &[bool] {
+        &self.split
     }
 
     /// The same weights with `replicates` as their refits' weights.
@@ -277,6 +327,7 @@ impl Weights {
         let mut w = Self {
             turns: self.turns.clone(),
             replicates: Vec::new(),
+            split: self.split.clone(),
             ..*self
         };
         for (t, &r) in w.turns.iter_mut().zip(radii_m) {
