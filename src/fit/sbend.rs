@@ -70,6 +70,15 @@ fn between(q: [f64; 2], [a, b]: [[f64; 2]; 2], slack_m: f64) -> bool {
     (-slack_m..=len + slack_m).contains(&t)
 }
 
+/// A circle of the half: its centre, where it touches the other half, and where it
+/// touches its straight.
+#[derive(Clone, Copy)]
+struct Place {
+    centre: [f64; 2],
+    junction: [f64; 2],
+    tangent_point: [f64; 2],
+}
+
 /// Radii searched, metres.
 const R_MIN_M: f64 = 3.0;
 const R_MAX_M: f64 = 5000.0;
@@ -78,7 +87,7 @@ const GRID: usize = 64;
 impl Half<'_> {
     /// The circle of radius `r` tangent to the straight and touching the other circle
     /// from outside, in the order of travel; `None` where none touches.
-    fn at(&self, r: f64) -> Option<([f64; 2], [f64; 2], [f64; 2])> {
+    fn at(&self, r: f64) -> Option<Place> {
         let (n, c_o, r_o) = (self.line.n, self.other.centre, self.other.radius_m);
         // Centres at distance r from the straight, on the centre's side: n·c = d + r,
         // c = n(d + r) + t·u; and |c − c_o| = r_o + r.
@@ -92,7 +101,7 @@ impl Half<'_> {
         if !(disc >= 0.0) {
             return None;
         }
-        let mut best: Option<([f64; 2], [f64; 2], [f64; 2], f64)> = None;
+        let mut best: Option<(Place, f64)> = None;
         for t in [-b - disc.sqrt(), -b + disc.sqrt()] {
             let c = [
                 n[0] * (self.line.d + r) + t * u[0],
@@ -111,11 +120,16 @@ impl Half<'_> {
                 continue;
             }
             let rss = self.rss(c, r);
-            if best.is_none_or(|b| rss < b.3) {
-                best = Some((c, junction, tangent_point, rss));
+            if best.is_none_or(|b| rss < b.1) {
+                let place = Place {
+                    centre: c,
+                    junction,
+                    tangent_point,
+                };
+                best = Some((place, rss));
             }
         }
-        best.map(|(c, j, t, _)| (c, j, t))
+        best.map(|b| b.0)
     }
 
     /// The vertices' distances from the S: the half's from its circle, the shared ones'
@@ -140,7 +154,7 @@ impl Half<'_> {
 
     fn cost(&self, ln_r: f64) -> f64 {
         let r = ln_r.exp();
-        self.at(r).map_or(f64::INFINITY, |(c, _, _)| self.rss(c, r))
+        self.at(r).map_or(f64::INFINITY, |p| self.rss(p.centre, r))
     }
 
     /// The least-squares radius (a log-spaced grid, then golden-section search about
@@ -186,12 +200,16 @@ impl Half<'_> {
             lo + step * best as f64
         };
         let r = ln_r.exp();
-        let (c, junction, tangent_point) = self.at(r)?;
+        let Place {
+            centre: c,
+            junction,
+            tangent_point,
+        } = self.at(r)?;
         let rss = self.rss(c, r);
         // The radius's variance for unit noise, 1/JᵀJ, from the residuals' slope in r.
         let h = 1e-4 * r;
         let residuals = |r: f64| -> Option<Vec<f64>> {
-            let (c, _, _) = self.at(r)?;
+            let c = self.at(r)?.centre;
             Some(self.residuals(c, r).collect())
         };
         let jtj = match (residuals(r + h), residuals(r - h)) {
