@@ -902,6 +902,7 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         keep: &keep,
         runs: &runs,
         lines: &lines,
+        ends: &ends,
     };
     join_pairs(&mut arcs, &turns, sigma);
     if !measured {
@@ -1058,12 +1059,14 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
 }
 
 /// The turns of a lap with what was fitted around them: the working polyline, the
-/// kept vertices, the runs and the lines between them (line `k` leads into run `k`).
+/// kept vertices, the runs, the lines between them (line `k` leads into run `k`) and
+/// each run's own vertices (`ends`).
 struct Turns<'a> {
     w: &'a Work,
     keep: &'a [usize],
     runs: &'a [Run],
     lines: &'a [Option<StraightFit>],
+    ends: &'a [(usize, usize)],
 }
 
 impl Turns<'_> {
@@ -1303,7 +1306,7 @@ struct ArcFit {
 /// pair replaces the circles when it fits the points as well as the noise allows (χ²
 /// within three standard deviations of its degrees of freedom).
 fn join_pairs(arcs: &mut [ArcFit], turns: &Turns, sigma: f64) {
-    let Turns { w, keep, runs, .. } = *turns;
+    let Turns { w, runs, .. } = *turns;
     let mut parts = vec![0usize; runs.len()];
     for a in arcs.iter() {
         parts[a.run_index] += 1;
@@ -1321,7 +1324,8 @@ fn join_pairs(arcs: &mut [ArcFit], turns: &Turns, sigma: f64) {
             continue;
         };
         let run = &runs[k];
-        let (first, last) = (keep[run.first], keep[run.last]);
+        // The turn's own vertices, as its arcs were fitted, and one more on each side.
+        let (first, last) = turns.ends[k];
         let (lo, hi) = (first.saturating_sub(1), (last + 1).min(w.pts.len() - 1));
         // A dense trace's turn is fitted on about 3 · SPLIT_POINTS of its points: the
         // curve's three parameters show at that spacing (with 24 points the radius errors
