@@ -238,15 +238,16 @@ const LN_R_STEP: f64 = 0.01;
 /// trade against each other, which only the refits show. 0 when no other turn has a
 /// standard error.
 fn propagated_sd(weights: &Weights, m: f64, loss: impl Fn(&Weights) -> Option<f64>) -> f64 {
-    let radii: Vec<f64> = weights.turns().iter().map(|t| t.radius_m).collect();
+    let mut radii: Vec<f64> = weights.turns().iter().map(|t| t.radius_m).collect();
     let mut var = 0.0;
     for (i, t) in weights.turns().iter().enumerate() {
         let Some(se) = t.radius_se_m.filter(|_| !weights.in_split_turn(i)) else {
             continue;
         };
-        let mut moved = radii.clone();
-        moved[i] *= LN_R_STEP.exp();
-        let Some(l) = loss(&weights.with_radii(&moved)).filter(|&l| l > 0.0) else {
+        radii[i] = t.radius_m * LN_R_STEP.exp();
+        let moved = loss(&weights.with_radii(&radii));
+        radii[i] = t.radius_m;
+        let Some(l) = moved.filter(|&l| l > 0.0) else {
             continue;
         };
         let slope = (l / m).ln() / LN_R_STEP;

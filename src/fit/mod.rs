@@ -874,18 +874,14 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
             touching: false,
         });
     }
-    touch_chicane_halves(
-        &mut arcs,
-        &Chicane {
-            w: &w,
-            keep: &keep,
-            runs: &runs,
-            lines: &lines,
-            chords: &chords,
-            ends: &ends,
-            sigma,
-        },
-    );
+    let turns = Turns {
+        w: &w,
+        keep: &keep,
+        runs: &runs,
+        lines: &lines,
+        ends: &ends,
+    };
+    touch_chicane_halves(&mut arcs, &turns, &chords, sigma);
     // The lap's noise from the fits it keeps (a single circle that a split replaced
     // misses by metres, and would make every arc look uncertain).
     for a in arcs.iter().filter(|a| a.circle.rms_m.is_finite()) {
@@ -896,13 +892,6 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         (sq / dof as f64).sqrt()
     } else {
         sigma
-    };
-    let turns = Turns {
-        w: &w,
-        keep: &keep,
-        runs: &runs,
-        lines: &lines,
-        ends: &ends,
     };
     join_pairs(&mut arcs, &turns, sigma);
     if !measured {
@@ -1128,20 +1117,6 @@ fn clip_to_deflection(arcs: &mut [ArcFit], turns: &Turns) {
     }
 }
 
-/// What [`touch_chicane_halves`] needs of the lap: the working polyline, the kept
-/// vertices, the runs, the lines between them (line `k` leads into run `k`), the own
-/// vertices of those that are chords through their turns' end vertices, and each run's
-/// own vertices.
-struct Chicane<'a> {
-    w: &'a Work,
-    keep: &'a [usize],
-    runs: &'a [Run],
-    lines: &'a [Option<StraightFit>],
-    chords: &'a [Option<Vec<usize>>],
-    ends: &'a [(usize, usize)],
-    sigma: f64,
-}
-
 /// Vertices a chicane half may have for [`touch_chicane_halves`] to refit it.
 const TOUCHING_MAX_POINTS: usize = 3;
 
@@ -1152,8 +1127,9 @@ const TOUCHING_MAX_POINTS: usize = 3;
 /// held tangent to the chord through their end vertices, which is turned from the
 /// tangent at the inflection. A half of at most [`TOUCHING_MAX_POINTS`] vertices, next
 /// to a half of more, is refitted touching that half's circle; the two meet where the
-/// circles touch.
-fn touch_chicane_halves(arcs: &mut [ArcFit], c: &Chicane) {
+/// circles touch. `chords[j]` holds the own vertices of line `j` where it is a chord
+/// through its turns' end vertices; `sigma` is the vertices' noise.
+fn touch_chicane_halves(arcs: &mut [ArcFit], c: &Turns, chords: &[Option<Vec<usize>>], sigma: f64) {
     let n = c.runs.len();
     if n < 2 {
         return;
@@ -1174,8 +1150,8 @@ fn touch_chicane_halves(arcs: &mut [ArcFit], c: &Chicane) {
     let v = |i: usize| c.w.pts[i];
     // Line j lies between run j − 1 and run j (a chicane across a closed lap's cut, at
     // j = 0, is left be: its two halves lie at the two ends of the working polyline).
-    for j in 1..n {
-        let Some(between) = &c.chords[j] else {
+    for (j, between) in chords.iter().enumerate().take(n).skip(1) {
+        let Some(between) = between else {
             continue;
         };
         let (a, b) = (j - 1, j);
@@ -1247,15 +1223,15 @@ fn touch_chicane_halves(arcs: &mut [ArcFit], c: &Chicane) {
             after,
             junction_between: [v(c.ends[a].1), v(c.ends[b].0)],
             tangent_between,
-            slack_m: 2.5 * c.sigma,
+            slack_m: 2.5 * sigma,
         };
         let Some(fit) = half.fit() else { continue };
         // Kept where it fits as well as the noise allows and the vertices hold its
         // radius to better than its own size (at 2 m of noise, halves of two or three
         // vertices otherwise came out at the search's 3 m floor).
         let n_fit = points.len() + shared.len();
-        let se_m = c.sigma * fit.circle.unit_covariance[2][2].sqrt();
-        if !within_noise(fit.rss, c.sigma, n_fit.saturating_sub(1).max(1))
+        let se_m = sigma * fit.circle.unit_covariance[2][2].sqrt();
+        if !within_noise(fit.rss, sigma, n_fit.saturating_sub(1).max(1))
             || !(se_m < fit.circle.radius_m)
         {
             continue;

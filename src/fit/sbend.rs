@@ -17,6 +17,7 @@
 
 use super::circle::{Circle, Line};
 use crate::course::dist;
+use crate::linkage::golden;
 
 /// Where the half touches its straight and the other half.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -83,6 +84,8 @@ struct Place {
 const R_MIN_M: f64 = 3.0;
 const R_MAX_M: f64 = 5000.0;
 const GRID: usize = 64;
+/// Bracket the golden-section search stops at, in ln r.
+const LN_R_TOL: f64 = 1e-12;
 
 impl Half<'_> {
     /// The circle of radius `r` tangent to the straight and touching the other circle
@@ -170,32 +173,14 @@ impl Half<'_> {
         if !costs[best].is_finite() {
             return None;
         }
-        let (mut a, mut b) = (
+        let (x, f) = golden(
+            |x| self.cost(x),
             lo + step * best.saturating_sub(1) as f64,
             lo + step * (best + 1).min(GRID - 1) as f64,
+            LN_R_TOL,
         );
-        let g = 0.5 * (5f64.sqrt() - 1.0);
-        let (mut x1, mut x2) = (b - g * (b - a), a + g * (b - a));
-        let (mut f1, mut f2) = (self.cost(x1), self.cost(x2));
-        for _ in 0..60 {
-            if f1 <= f2 {
-                b = x2;
-                (x2, f2) = (x1, f1);
-                x1 = b - g * (b - a);
-                f1 = self.cost(x1);
-            } else {
-                a = x1;
-                (x1, f1) = (x2, f2);
-                x2 = a + g * (b - a);
-                f2 = self.cost(x2);
-            }
-        }
-        let ln_r = if f1.min(f2) <= costs[best] {
-            if f1 <= f2 {
-                x1
-            } else {
-                x2
-            }
+        let ln_r = if f <= costs[best] {
+            x
         } else {
             lo + step * best as f64
         };

@@ -587,8 +587,8 @@ fn a_straights_vertices_by_a_corner_are_the_corners() {
         [360.0, 691.5],
     ];
     let corner_at = [472.8, 426.8];
-    let f = fit_at(&course(pts.clone(), false), 0.5);
     let c = course(pts, false);
+    let f = fit_at(&c, 0.5);
     let arcs: Vec<&Segment> = f
         .segments
         .iter()
@@ -610,7 +610,7 @@ fn a_chicane_half_of_two_vertices_touches_its_other_half() {
     // 80 m left turning 61.5° (six vertices) and a 16.5 m right turning 38° (two vertices
     // in 2.8 m) onto a long straight. The right half was held tangent to the chord
     // through the halves' facing end vertices, which runs 8° off the tangent at the
-    // inflection, and came out 5.0 m over 2.4 m. Fitted touching the left half's circle
+    // inflection, and came out 5.2 m over 2.6 m. Fitted touching the left half's circle
     // instead, it is no longer squeezed.
     let pts = vec![
         [-168.3, 24.2],

@@ -17,7 +17,7 @@ mod fastmath;
 mod fourbar;
 mod metrics;
 mod optimize;
-pub(crate) use optimize::brent;
+pub(crate) use optimize::{brent, golden};
 mod surface;
 
 pub use ackermann::{ideal_inside_rad, outside_for_radius_rad, radius_for_outside_m};

@@ -366,6 +366,6 @@ mod tests {
         assert_eq!(wb.replicates(), w.replicates());
         assert_eq!(wb.turns(), w.turns());
         assert_eq!(wb.split_turns(), w.split_turns());
-        assert!(w.split_turns().len() == w.turns().len());
+        assert_eq!(w.split_turns().len(), w.turns().len());
     }
 }

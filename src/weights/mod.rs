@@ -218,31 +218,31 @@ impl Weights {
         let mut ses = Vec::new();
         let mut split = Vec::new();
         // Arcs that meet another arc of the same direction, with nothing but zero-length
-        // segments between: the arcs of one turn fitted as several.
-        let segs: Vec<_> = course
-            .segments
-            .iter()
-            .filter(|s| s.length_m > 1e-9)
+        // segments between (round the lap's cut too): the arcs of one turn fitted as
+        // several.
+        let segs = &course.segments;
+        let kept: Vec<usize> = (0..segs.len())
+            .filter(|&i| segs[i].length_m > 1e-9)
             .collect();
-        let n = segs.len();
-        let joins = |i: usize, j: usize| {
-            (segs[i].kind, segs[j].kind) == (SegmentKind::Arc, SegmentKind::Arc)
-                && segs[i].direction == segs[j].direction
-        };
-        let wrap = course.closed && n > 2;
-        let in_split = |i: usize| {
-            (i > 0 && joins(i - 1, i))
-                || (i + 1 < n && joins(i, i + 1))
-                || (wrap && i == 0 && joins(n - 1, 0))
-                || (wrap && i + 1 == n && joins(n - 1, 0))
-        };
-        let index_of = |s: &crate::fit::Segment| segs.iter().position(|t| std::ptr::eq(*t, s));
-        for s in &course.segments {
+        let mut in_split = vec![false; segs.len()];
+        let wrap = course.closed && kept.len() > 2;
+        for (j, &a) in kept.iter().enumerate() {
+            let Some(&b) = kept.get(j + 1).or(wrap.then_some(&kept[0])) else {
+                continue;
+            };
+            let (x, y) = (&segs[a], &segs[b]);
+            if (x.kind, y.kind) == (SegmentKind::Arc, SegmentKind::Arc)
+                && x.direction == y.direction
+            {
+                (in_split[a], in_split[b]) = (true, true);
+            }
+        }
+        for (s, &in_split) in segs.iter().zip(&in_split) {
             match (s.kind, s.radius_m) {
                 (SegmentKind::Arc, Some(r)) => {
                     rows.push((Some(r), s.length_m));
                     ses.push(s.radius_se_m);
-                    split.push(index_of(s).is_some_and(in_split));
+                    split.push(in_split);
                 }
                 (SegmentKind::Transition, Some(r)) => {
                     let n = TRANSITION_PIECES as f64;
