@@ -332,6 +332,33 @@ fn weights_files_feed_the_optimizer() {
 }
 
 #[test]
+fn a_weights_file_keeps_which_arcs_are_one_split_turn() {
+    // Monza's fit has turns split into several arcs, whose standard errors the interval
+    // leaves to the refits. Its Parquet weights file must give the venue's interval: when
+    // the file lost the split flags it read 17.05844–34.97028 MPG for the venue's
+    // 17.05889–34.96936 (at R3 0.5 m, AA 14°).
+    let dir = scratch("split-turns");
+    let pq = dir.join("monza.parquet");
+    json(&["weights", "monza", "--out", pq.to_str().unwrap()]);
+    let interval = |weights: &[&str]| {
+        let mut args = vec![
+            "mileage",
+            "--vehicle",
+            "psu-2010",
+            "--r3",
+            "0.5",
+            "--aa",
+            "14",
+        ];
+        args.extend_from_slice(weights);
+        json(&args)["mpg_lost_interval"].clone()
+    };
+    let venue = interval(&["--venue", "monza"]);
+    assert!(venue.is_array(), "{venue}");
+    assert_eq!(interval(&["--weights", pq.to_str().unwrap()]), venue);
+}
+
+#[test]
 fn fit_outputs_open_elsewhere() {
     let dir = scratch("fitout");
     let gj = dir.join("monza.geojson");

@@ -294,14 +294,16 @@ pub fn read_weights_parquet(path: &Path) -> Result<Weights, InputError> {
         source,
     })?;
     let mut reader = ParquetReader::new(file);
-    let replicates = reader
-        .get_metadata()
-        .map_err(|e| polars_error(path, e))?
-        .key_value_metadata()
-        .iter()
-        .flatten()
-        .find(|kv| kv.key == "replicates")
-        .and_then(|kv| kv.value.clone());
+    let metadata = reader.get_metadata().map_err(|e| polars_error(path, e))?;
+    let meta = |key: &str| {
+        metadata
+            .key_value_metadata()
+            .iter()
+            .flatten()
+            .find(|kv| kv.key == key)
+            .and_then(|kv| kv.value.clone())
+    };
+    let (replicates, split) = (meta("replicates"), meta("split_turns"));
     let df = reader.finish().map_err(|e| polars_error(path, e))?;
     let column = |name: &str| -> Result<Option<Vec<Option<f64>>>, InputError> {
         let Ok(c) = df.column(name) else {
@@ -336,10 +338,12 @@ pub fn read_weights_parquet(path: &Path) -> Result<Weights, InputError> {
     let replicates = replicates
         .map_or(Ok(Vec::new()), |json| super::stages::replicates_from(&json))
         .map_err(invalid)?;
-    Ok(Weights::from_rows(rows)
+    let w = Weights::from_rows(rows)
         .and_then(|w| w.with_row_radius_se(radius.iter().copied().zip(se)))
-        .map_err(|e| invalid(e.to_string()))?
-        .with_replicates(replicates))
+        .map_err(|e| invalid(e.to_string()))?;
+    let split = super::stages::split_turns_from(split.as_deref().unwrap_or("[]"), w.turns().len())
+        .map_err(invalid)?;
+    Ok(w.with_replicates(replicates).with_split(split))
 }
 
 fn polars_error(path: &Path, e: PolarsError) -> InputError {

@@ -280,11 +280,24 @@ pub fn weights_from(t: &Table) -> Result<Weights, String> {
         .filter(|(r, _)| r.is_some())
         .map(|(_, s)| s);
     let replicates = replicates_from(t.meta_value("replicates").unwrap_or("[]"))?;
-    let split: Vec<bool> = serde_json::from_str(t.meta_value("split_turns").unwrap_or("[]"))
-        .map_err(|e| format!("metadata `split_turns`: {e}"))?;
+    let split = split_turns_from(t.meta_value("split_turns").unwrap_or("[]"), w.turns().len())?;
     Ok(w.with_radius_se(ses)
         .with_replicates(replicates)
         .with_split(split))
+}
+
+/// Which turns are arcs of a turn fitted as several, from a weights table's
+/// `split_turns` metadata: one flag per turn, or none (not known).
+pub(super) fn split_turns_from(json: &str, turns: usize) -> Result<Vec<bool>, String> {
+    let split: Vec<bool> =
+        serde_json::from_str(json).map_err(|e| format!("metadata `split_turns`: {e}"))?;
+    if !split.is_empty() && split.len() != turns {
+        return Err(format!(
+            "metadata `split_turns`: {} flags for {turns} turns",
+            split.len()
+        ));
+    }
+    Ok(split)
 }
 
 /// The refits' weights from a weights table's `replicates` metadata.
@@ -367,5 +380,15 @@ mod tests {
         assert_eq!(wb.turns(), w.turns());
         assert_eq!(wb.split_turns(), w.split_turns());
         assert_eq!(w.split_turns().len(), w.turns().len());
+    }
+
+    #[test]
+    fn split_flags_are_one_per_turn_or_none() {
+        assert_eq!(split_turns_from("[]", 3), Ok(Vec::new()));
+        assert_eq!(split_turns_from("[false,true]", 2), Ok(vec![false, true]));
+        let e = split_turns_from("[true]", 2).unwrap_err();
+        assert_eq!(e, "metadata `split_turns`: 1 flags for 2 turns");
+        let e = split_turns_from("yes", 1).unwrap_err();
+        assert!(e.starts_with("metadata `split_turns`: "), "{e}");
     }
 }
