@@ -24,7 +24,9 @@
 //!    one turn.
 //! 3. **Lines.** Each straight gets a total-least-squares line through its vertices;
 //!    one drawn as a single chord, or whose vertices bunch at one end of it, also
-//!    through the end vertices of the turns on either side. A line's normal faces a turn
+//!    through the end vertices of the turns on either side (which lie on the turns, up
+//!    to a vertex spacing past their tangent points: such a chord's tangency is weighted
+//!    down by their likely offset, `CHORD_END_OFFSET`). A line's normal faces a turn
 //!    by the direction of travel and the turn's sign.
 //! 4. **Arcs.** Each turn gets a geometric circle fit (Taubin start, else one from the
 //!    turn's path length over its heading change) through every original vertex in its
@@ -644,7 +646,13 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
                 pts.push(w.pts[ends[a].0]);
             }
         }
-        lines.push(fit_line(&pts));
+        let mut line = fit_line(&pts);
+        if chord && !logged {
+            if let Some(l) = line.as_mut() {
+                l.end_var_m2 = chord_end_var_m2(&w, &runs, &ends, before, after, thin_edge_m);
+            }
+        }
+        lines.push(line);
     }
 
     // Arcs.
@@ -1880,6 +1888,9 @@ struct StraightFit {
     centroid: [f64; 2],
     /// Σ t² of the vertices along the line about their centroid, m².
     stt: f64,
+    /// Where the line is a chord through its turns' end vertices: how far off the true
+    /// straight those vertices lie (their variance, m², on top of the noise); else 0.
+    end_var_m2: f64,
 }
 
 impl StraightFit {
@@ -1921,7 +1932,8 @@ impl StraightFit {
         } else {
             1.0
         };
-        1.0 / (var * scatter)
+        // A chord through its turns' end vertices is that much less certain again.
+        1.0 / (var * scatter * (1.0 + self.end_var_m2 / (sigma * sigma)))
     }
 }
 
@@ -1972,6 +1984,7 @@ fn fit_line(pts: &[[f64; 2]]) -> Option<StraightFit> {
         count: pts.len(),
         centroid: [mx, my],
         stt,
+        end_var_m2: 0.0,
     })
 }
 
@@ -2004,6 +2017,48 @@ const TRANSITION_GAIN: f64 = 1.0;
 /// freedom (the second circle's centre and radius and the split point, less the
 /// tangency the first circle gives up), so noise alone splits one turn in a thousand.
 const COMPOUND_CHI2: f64 = 18.47;
+
+/// A hand-traced turn's end vertex lies on its arc, some way past the tangent point: a
+/// person puts the next vertex where the line has turned visibly (on the real traces
+/// every 6–18° of heading in turns), so the vertex can lie up to a vertex spacing in,
+/// `φ` of heading and `r·φ` of arc, and off the straight by `r·φ²/2`. The standard
+/// deviation a chord through it is given is this fraction of the turn's mean edge times
+/// its mean turn per vertex, `edge·φ ≈ r·φ²` (0.5: the offset of a vertex a whole spacing
+/// in). Held tangent to a chord as if its end vertices lay on the straight, a turn drawn
+/// as a few vertices over its middle came out too tight (a 94 m turn of three vertices
+/// at 60 m). Over 1 200 synthetic laps (seeds 7, 11, 13, 17) the median mileage error
+/// went from 5.16 / 7.14 / 13.01 % to 4.69 / 7.29 / 13.14 % at 0.5 / 1 / 2 m of noise
+/// (at 0.5 m, 0.22, 0.35, 0.7 and 1.0 gave 4.91, 4.73, 4.63 and 4.79 %), and over 1 200
+/// others (seeds 19, 23, 29, 31) from 5.40 / 7.34 / 14.25 % to 4.81 / 7.56 / 14.11 %.
+const CHORD_END_OFFSET: f64 = 0.5;
+
+/// The variance of the offset from the straight of the end vertices a chord runs
+/// through, m² (see [`CHORD_END_OFFSET`]): the mean over the turns on either side.
+fn chord_end_var_m2(
+    w: &Work,
+    runs: &[Run],
+    ends: &[(usize, usize)],
+    before: Option<usize>,
+    after: Option<usize>,
+    thin_edge_m: f64,
+) -> f64 {
+    let offset_var = |k: usize| {
+        let (lo, hi) = ends[k];
+        let edge_m = if hi > lo {
+            (w.s[hi] - w.s[lo]) / (hi - lo) as f64
+        } else {
+            thin_edge_m
+        };
+        let turn_per_vertex = runs[k].turn.abs() / (hi - lo + 1) as f64;
+        (CHORD_END_OFFSET * edge_m * turn_per_vertex).powi(2)
+    };
+    let vars: Vec<f64> = before.into_iter().chain(after).map(offset_var).collect();
+    if vars.is_empty() {
+        0.0
+    } else {
+        vars.iter().sum::<f64>() / vars.len() as f64
+    }
+}
 
 /// How plausible the richer of two models is when it lowers the residual sum of squares
 /// by `gain` noise variances and a test keeps it above `threshold`: a logistic in half

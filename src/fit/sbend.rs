@@ -197,13 +197,16 @@ impl Half<'_> {
             let c = self.at(r)?.centre;
             Some(self.residuals(c, r).collect())
         };
+        // A central difference, else (where the circle sits at the edge of its window, and
+        // one side has no circle) a one-sided one.
+        let slope = |a: &[f64], b: &[f64], dr: f64| -> f64 {
+            a.iter().zip(b).map(|(u, d)| ((u - d) / dr).powi(2)).sum()
+        };
         let jtj = match (residuals(r + h), residuals(r - h)) {
-            (Some(up), Some(down)) => up
-                .iter()
-                .zip(&down)
-                .map(|(u, d)| ((u - d) / (2.0 * h)).powi(2))
-                .sum::<f64>(),
-            _ => 0.0,
+            (Some(up), Some(down)) => slope(&up, &down, 2.0 * h),
+            (Some(up), None) => slope(&up, &residuals(r).unwrap_or_default(), h),
+            (None, Some(down)) => slope(&residuals(r).unwrap_or_default(), &down, h),
+            (None, None) => 0.0,
         };
         let mut unit_covariance = [[f64::NAN; 3]; 3];
         unit_covariance[2][2] = if jtj > 0.0 { 1.0 / jtj } else { f64::INFINITY };

@@ -690,3 +690,42 @@ fn a_straights_vertex_that_turns_a_degree_on_long_edges_does_not_join_two_turns(
         arcs[0]
     );
 }
+
+#[test]
+fn a_turn_between_chords_is_not_squeezed_to_its_end_vertices() {
+    // Part of a synthetic hand trace at 0.5 m of noise (seed 7, course 134): a 94.2 m
+    // left turning 71.6° over 118 m, drawn as three vertices over its middle 52 m. The
+    // straight before it has no vertex of its own and the one after it one, so both its
+    // lines are chords through its end vertices, which lie on the arc past its tangent
+    // points. Held tangent to the chords there, the arc was squeezed between them.
+    let pts = vec![
+        [0.63, -0.08],
+        [277.52, -0.35],
+        [322.89, 0.93],
+        [332.35, 2.97],
+        [348.27, 7.82],
+        [541.88, -5.61],
+        [562.45, 7.46],
+        [581.66, 27.56],
+        [648.30, 158.28],
+        [726.08, 312.67],
+        [731.35, 324.72],
+        [734.79, 346.47],
+        [733.45, 370.28],
+    ];
+    let c = course(pts, false);
+    let f = fit_at(&c, 0.5);
+    let turn = f
+        .segments
+        .iter()
+        .find(|s| {
+            s.kind == SegmentKind::Arc
+                && dist(c.point_at(0.5 * (s.start_m + s.end_m)), [562.5, 7.5]) < 30.0
+        })
+        .unwrap_or_else(|| panic!("no arc at the turn: {:?}", f.segments));
+    // It was 60.4 ± 9.9 m, its vertices 1.4 m off it at RMS; now 82.5 ± 11.0 m, within
+    // the noise of them.
+    let (r, se) = (turn.radius_m.unwrap(), turn.radius_se_m.unwrap());
+    assert!((r - 94.25).abs() <= 1.96 * se, "{turn:?}");
+    assert!(turn.rms_m < 1.5 * 0.5, "{turn:?}");
+}
