@@ -2028,7 +2028,8 @@ const COMPOUND_CHI2: f64 = 18.47;
 /// as a few vertices over its middle came out too tight (a 94 m turn of three vertices
 /// at 60 m). Over 1 200 synthetic laps (seeds 7, 11, 13, 17) the median mileage error
 /// went from 5.16 / 7.17 / 13.01 % to 4.69 / 7.29 / 13.14 % at 0.5 / 1 / 2 m of noise
-/// (at 0.5 m, 0.22, 0.35, 0.7 and 1.0 gave 4.91, 4.73, 4.63 and 4.79 %), and over 1 200
+/// (the scale was chosen at 0.5 m, alongside a chicane rule since dropped, under which
+/// 0.22, 0.35, 0.5, 0.7 and 1.0 gave 4.91, 4.73, 4.62, 4.63 and 4.79 %), and over 1 200
 /// others (seeds 19, 23, 29, 31) from 5.40 / 7.34 / 14.25 % to 4.81 / 7.56 / 14.11 %.
 const CHORD_END_OFFSET: f64 = 0.5;
 
