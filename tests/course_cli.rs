@@ -243,6 +243,22 @@ fn coordinate_errors_name_the_point() {
     assert!(e.contains("broken.geojson") && e.contains("GeoJSON"), "{e}");
 }
 
+/// `mileage`'s 95 % interval (JSON: an array, or null) for the PSU 2010 car at R3 0.5 m,
+/// AA 14°, over the weights `weights` name (`--venue NAME` or `--weights FILE`).
+fn mileage_interval(weights: &[&str]) -> serde_json::Value {
+    let mut args = vec![
+        "mileage",
+        "--vehicle",
+        "psu-2010",
+        "--r3",
+        "0.5",
+        "--aa",
+        "14",
+    ];
+    args.extend_from_slice(weights);
+    json(&args)["mpg_lost_interval"].clone()
+}
+
 #[test]
 fn weights_files_feed_the_optimizer() {
     let dir = scratch("weights");
@@ -309,26 +325,16 @@ fn weights_files_feed_the_optimizer() {
     // The Parquet file carries the refits, so its interval is the venue's; the CSV carries
     // the standard errors only, so its interval is drawn from them; weights typed in by
     // hand have no interval at all (not one of zero width).
-    let mileage = |weights: &[&str]| {
-        let mut args = vec![
-            "mileage",
-            "--vehicle",
-            "psu-2010",
-            "--r3",
-            "0.5",
-            "--aa",
-            "14",
-        ];
-        args.extend_from_slice(weights);
-        json(&args)["mpg_lost_interval"].clone()
-    };
-    let venue = mileage(&["--venue", "discovery-green"]);
+    let venue = mileage_interval(&["--venue", "discovery-green"]);
     assert!(venue.is_array(), "{venue}");
-    assert_eq!(mileage(&["--weights", pq.to_str().unwrap()]), venue);
-    assert!(mileage(&["--weights", csv.to_str().unwrap()]).is_array());
+    assert_eq!(
+        mileage_interval(&["--weights", pq.to_str().unwrap()]),
+        venue
+    );
+    assert!(mileage_interval(&["--weights", csv.to_str().unwrap()]).is_array());
     let typed = dir.join("typed.csv");
     std::fs::write(&typed, "radius_m,length_m\n20,30\n,900\n").unwrap();
-    assert!(mileage(&["--weights", typed.to_str().unwrap()]).is_null());
+    assert!(mileage_interval(&["--weights", typed.to_str().unwrap()]).is_null());
 }
 
 #[test]
@@ -340,22 +346,12 @@ fn a_weights_file_keeps_which_arcs_are_one_split_turn() {
     let dir = scratch("split-turns");
     let pq = dir.join("monza.parquet");
     json(&["weights", "monza", "--out", pq.to_str().unwrap()]);
-    let interval = |weights: &[&str]| {
-        let mut args = vec![
-            "mileage",
-            "--vehicle",
-            "psu-2010",
-            "--r3",
-            "0.5",
-            "--aa",
-            "14",
-        ];
-        args.extend_from_slice(weights);
-        json(&args)["mpg_lost_interval"].clone()
-    };
-    let venue = interval(&["--venue", "monza"]);
+    let venue = mileage_interval(&["--venue", "monza"]);
     assert!(venue.is_array(), "{venue}");
-    assert_eq!(interval(&["--weights", pq.to_str().unwrap()]), venue);
+    assert_eq!(
+        mileage_interval(&["--weights", pq.to_str().unwrap()]),
+        venue
+    );
 }
 
 #[test]
