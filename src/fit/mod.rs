@@ -225,6 +225,11 @@ impl Work {
         (b[1] - a[1]).atan2(b[0] - a[0])
     }
 
+    /// Mean edge length of vertices `lo..=hi`, metres (`None` for a single vertex).
+    fn mean_edge_m(&self, (lo, hi): (usize, usize)) -> Option<f64> {
+        (hi > lo).then(|| (self.s[hi] - self.s[lo]) / (hi - lo) as f64)
+    }
+
     /// Distance along the working polyline of the point nearest `q` on edges `lo..hi`.
     fn project(&self, q: [f64; 2], lo: usize, hi: usize) -> f64 {
         let mut best = (f64::INFINITY, self.s[lo]);
@@ -1183,13 +1188,11 @@ fn touch_chicane_halves(arcs: &mut [ArcFit], c: &Turns, chords: &[Option<Vec<usi
         // Halves that meet: the chord between their facing end vertices no longer than
         // twice the mean edge of either (a straight drawn as one long chord between
         // opposite turns is not a chicane).
-        let mean_edge = |(lo, hi): (usize, usize)| {
-            (hi > lo).then(|| (c.w.s[hi] - c.w.s[lo]) / (hi - lo) as f64)
-        };
-        let edge = mean_edge(c.ends[a])
-            .into_iter()
-            .chain(mean_edge(c.ends[b]))
-            .fold(0.0f64, f64::max);
+        let edge =
+            c.w.mean_edge_m(c.ends[a])
+                .into_iter()
+                .chain(c.w.mean_edge_m(c.ends[b]))
+                .fold(0.0f64, f64::max);
         if dist(v(c.ends[a].1), v(c.ends[b].0)) > 2.0 * edge {
             continue;
         }
@@ -2045,11 +2048,7 @@ fn chord_end_var_m2(
 ) -> f64 {
     let offset_var = |k: usize| {
         let (lo, hi) = ends[k];
-        let edge_m = if hi > lo {
-            (w.s[hi] - w.s[lo]) / (hi - lo) as f64
-        } else {
-            thin_edge_m
-        };
+        let edge_m = w.mean_edge_m(ends[k]).unwrap_or(thin_edge_m);
         let turn_per_vertex = runs[k].turn.abs() / (hi - lo + 1) as f64;
         (CHORD_END_OFFSET * edge_m * turn_per_vertex).powi(2)
     };
