@@ -204,8 +204,8 @@ impl Half<'_> {
         };
         let jtj = match (residuals(r + h), residuals(r - h)) {
             (Some(up), Some(down)) => slope(&up, &down, 2.0 * h),
-            (Some(up), None) => slope(&up, &residuals(r).unwrap_or_default(), h),
-            (None, Some(down)) => slope(&residuals(r).unwrap_or_default(), &down, h),
+            (Some(up), None) => slope(&up, &self.residuals(c, r).collect::<Vec<_>>(), h),
+            (None, Some(down)) => slope(&self.residuals(c, r).collect::<Vec<_>>(), &down, h),
             (None, None) => 0.0,
         };
         let mut unit_covariance = [[f64::NAN; 3]; 3];
