@@ -1635,6 +1635,18 @@ const MAX_BEND_RADIUS_M: f64 = 2000.0;
 /// the median mileage error at 2 m of noise from 16 % to 18.5 %.
 const BRIDGE_SHORTFALL_SIGMAS: f64 = 8.0;
 
+/// How much longer than the longest edge inside two runs of one sign the edges between
+/// them may be, for the runs to be bridged as one turn (see `find_runs`). A person puts
+/// a vertex every so many degrees of heading, so the edges of a compound turn's wider
+/// radius are longer by the ratio of its radii: the second arc of a 22 m and 54 m
+/// compound had edges of 7 and 13 m where the first had 8 m ones, noise flattened the
+/// vertex between them to 0.2°, and the turn came apart into a 75° arc, a chord and a
+/// one-vertex turn. At 1.5 over 1 200 synthetic laps (seeds 7, 11, 13, 17) the median
+/// mileage error was 4.69 / 7.29 / 13.14 % at 0.5 / 1 / 2 m of noise; at 2.5, 4.59 /
+/// 7.24 / 12.73 % (over seeds 19, 23, 29, 31: 4.81 / 7.56 / 14.11 → 4.74 / 7.34 /
+/// 13.91 %), with the phantom turns at 52 / 92 / 224 → 51 / 92 / 215.
+const BRIDGE_EDGE_RATIO: f64 = 2.5;
+
 /// Turns on the thinned polyline. A single vertex's heading change is too noisy to
 /// judge when its edges are short (1 m of noise on 6 m edges is ±18°), but the heading
 /// change over a window of vertices only carries the noise of the window's two end
@@ -1651,7 +1663,7 @@ const BRIDGE_SHORTFALL_SIGMAS: f64 = 8.0;
 ///    and the shallow ends of transitions) and either by more than twice their own
 ///    noise or across an edge no longer than the run's own;
 /// 3. runs of one sign separated by one or two vertices whose edges are no longer than
-///    the runs' own, which undo less than half of their turning, and which each turn
+///    [`BRIDGE_EDGE_RATIO`] times the runs' longest, which undo less than half of their turning, and which each turn
 ///    no less than the runs' curvature predicts, short of [`BRIDGE_SHORTFALL_SIGMAS`]
 ///    of their own noise, are one turn (noise flipped those vertices; one that turns
 ///    less is a vertex on a straight between two turns);
@@ -1782,8 +1794,9 @@ fn find_runs(
             .fold(0.0f64, f64::max);
         // Two single-vertex runs have no edge of their own to compare with: then any gap
         // edge that is not a straight drawn as one chord is short.
-        let short = (prev.last..r.first)
-            .all(|e| (inside == 0.0 || edge_len(e) <= 1.5 * inside) && !straight_between(e));
+        let short = (prev.last..r.first).all(|e| {
+            (inside == 0.0 || edge_len(e) <= BRIDGE_EDGE_RATIO * inside) && !straight_between(e)
+        });
         let gap_turn: f64 = theta[prev.last + 1..r.first].iter().sum();
         let both: f64 = theta[prev.first..=prev.last]
             .iter()
