@@ -42,7 +42,10 @@
 //!    residuals, every vertex of the turn counted) is split, and each part may split
 //!    once more (`split_turn`):
 //!    compound turns of two or three radii, and turns the trace merged across a short
-//!    straight. A turn split in two is then refitted as one compound curve: two arcs
+//!    straight. A turn that test leaves whole is also fitted as one compound curve
+//!    between its lines ([`twoarc`]) against the plain arc tangent to both, a χ² test
+//!    with two degrees of freedom, which sees compounds drawn as three or four vertices
+//!    an arc (`pair_split`). A turn split in two is then refitted as one compound curve: two arcs
 //!    tangent to each other where they meet and each to its own line, three parameters
 //!    in all ([`twoarc`]), kept when it fits as well as the noise allows
 //!    (`join_pairs`). A dense trace's turn is searched on about 16 of its points (each part
@@ -834,6 +837,17 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
             let rss: f64 = parts.iter().map(|p| p.rss()).sum();
             transition_fit.as_ref().is_none_or(|t| rss < 0.25 * t.1)
         });
+        // Else the turn as one compound curve, against the plain arc between its lines.
+        let (split, declined_var_m2) = match (split, entry, exit) {
+            (None, Some(en), Some(ex)) if !dense_transition => {
+                let transition_rss = transition_fit.as_ref().map(|t| t.1);
+                let (parts, declined) =
+                    pair_split(&w, ends[k], (en, ex), run, &circle, sigma, transition_rss);
+                let lo = *range.start();
+                (parts.map(|p| (p, lo)), declined_var_m2.max(declined))
+            }
+            (split, _, _) => (split, declined_var_m2),
+        };
         if let Some((parts, lo)) = split {
             let total: usize = parts.iter().map(|p| p.count).sum();
             let last = parts.len() - 1;
@@ -1366,6 +1380,126 @@ fn join_pairs(arcs: &mut [ArcFit], turns: &Turns, sigma: f64) {
         }
         i += 2;
     }
+}
+
+/// A compound turn that [`split_turn`] cannot see: the turn's vertices `ends` (and one
+/// more on either side) fitted as one compound curve ([`twoarc`]: two arcs tangent to
+/// each other and each to its own line, three parameters) against the plain arc
+/// tangent to both `lines` (one parameter, its radius). [`split_turn`] fits each
+/// circle on its own, three parameters each, and from the three and four vertices a
+/// hand trace gives a 22 m and 54 m compound it made circles of 18 and 116 m that
+/// lowered the residuals by 13 noise variances, short of [`COMPOUND_CHI2`].
+///
+/// The pair's two arcs are kept when it lowers the residual sum of squares by more than
+/// [`PAIR_CHI2`] noise variances and fits as well as the noise allows (χ² within three
+/// standard deviations, as `join_pairs` asks: a pair that misses too is no better a
+/// model, and it is what a line the trace got wrong leaves), when its radii differ by
+/// more than 30 % and at most [`PAIR_MAX_RATIO`] times, each arc holds
+/// [`PAIR_MIN_VERTICES`] of the turn's vertices, it fits the turn's own vertices
+/// better than `one` does (by [`PAIR_OVER_CIRCLE_CHI2`]) and clothoid transitions that
+/// passed their test (`transition_rss`, by [`PAIR_OVER_TRANSITION_CHI2`]). Declined on
+/// its gain, it
+/// returns, as [`split_turn`] does, its plausibility times the two radii's mean squared
+/// disagreement with the single circle `one`.
+fn pair_split(
+    w: &Work,
+    (first, last): (usize, usize),
+    (entry, exit): (Line, Line),
+    run: &Run,
+    one: &circle::Circle,
+    sigma: f64,
+    transition_rss: Option<f64>,
+) -> (Option<Vec<Part>>, f64) {
+    let n = last + 1 - first;
+    if n < 3 || !one.rms_m.is_finite() {
+        return (None, 0.0);
+    }
+    let (lo, hi) = (first.saturating_sub(1), (last + 1).min(w.pts.len() - 1));
+    // A dense trace's turn on about 24 of its points, as its transitions are fitted.
+    let stride = ((hi - lo + 1) / 24).max(1);
+    let pts: Vec<[f64; 2]> = w.pts[lo..=hi].iter().step_by(stride).copied().collect();
+    let turn = transition::deflection(&entry, &exit, run.sign);
+    let bend = transition::Bend {
+        points: &pts,
+        entry,
+        exit,
+        sign: run.sign,
+        turn,
+    };
+    let Some(plain) = bend.plain(one.radius_m) else {
+        return (None, 0.0);
+    };
+    let pair = twoarc::Pair {
+        points: &pts,
+        entry,
+        exit,
+        sign: run.sign,
+        turn_hint: run.turn,
+    };
+    // Guesses: the plain arc, its turn shared at a third, a half and two thirds.
+    let u_in = transition::along(&entry, run.sign);
+    let (origin, foot) = (entry.foot(pts[0]), entry.foot(plain.centre));
+    let t0 = (foot[0] - origin[0]) * u_in[0] + (foot[1] - origin[1]) * u_in[1];
+    let Some(fit) = [0.3, 0.5, 0.7]
+        .iter()
+        .filter_map(|&f| pair.fit(t0, f * plain.radius_m * turn, run.sign * f * turn))
+        .min_by(|a, b| a.rss.total_cmp(&b.rss))
+    else {
+        return (None, 0.0);
+    };
+    let [a1, a2] = fit.arcs;
+    let ratio = a1.radius_m.max(a2.radius_m) / a1.radius_m.min(a2.radius_m);
+    if ratio <= 1.3 || a1.radius_m.min(a2.radius_m) < MIN_RADIUS_M {
+        return (None, 0.0);
+    }
+    if !within_noise(fit.rss, sigma, pts.len().saturating_sub(3).max(1)) {
+        return (None, 0.0);
+    }
+    let gain = (plain.rss - fit.rss) / (sigma * sigma);
+    let p = plausibility(gain, PAIR_CHI2);
+    let disagreement = |r: f64| (r - one.radius_m).powi(2);
+    let beats_transition = |t: f64| (t - fit.rss) / (sigma * sigma) > PAIR_OVER_TRANSITION_CHI2;
+    if gain <= PAIR_CHI2 || !transition_rss.is_none_or(beats_transition) {
+        return (
+            None,
+            p * 0.5 * (disagreement(a1.radius_m) + disagreement(a2.radius_m)),
+        );
+    }
+    // The turn's own vertices, each scored by the nearer of the pair's circles.
+    let own = &w.pts[first..=last];
+    let off_pair: f64 = own
+        .iter()
+        .map(|p| {
+            let d1 = (dist(*p, a1.centre) - a1.radius_m).abs();
+            let d2 = (dist(*p, a2.centre) - a2.radius_m).abs();
+            d1.min(d2).powi(2)
+        })
+        .sum();
+    if (circle_rss(own, one) - off_pair) / (sigma * sigma) <= PAIR_OVER_CIRCLE_CHI2 {
+        return (None, 0.0);
+    }
+    let s_join = w.project(a1.to, lo, hi);
+    let q = (first..=last).filter(|&i| w.s[i] < s_join).count();
+    if q < PAIR_MIN_VERTICES || n - q < PAIR_MIN_VERTICES || ratio > PAIR_MAX_RATIO {
+        return (None, 0.0);
+    }
+    let rms_m = (fit.rss / pts.len() as f64).sqrt();
+    let part = |start: usize, count: usize, a: &twoarc::Arc| {
+        let mut unit_covariance = [[f64::NAN; 3]; 3];
+        unit_covariance[2][2] = a.unit_var_m2;
+        Part {
+            start,
+            count,
+            circle: circle::Circle {
+                centre: a.centre,
+                radius_m: a.radius_m,
+                rms_m,
+                unit_covariance,
+            },
+            model_var_m2: (1.0 - p) * disagreement(a.radius_m),
+        }
+    };
+    (Some(vec![part(0, q, &a1), part(q, n - q, &a2)]), 0.0)
 }
 
 /// One circle of a turn split in parts: its points are `start..start + count` of the
@@ -2033,6 +2167,44 @@ const TRANSITION_GAIN: f64 = 1.0;
 /// freedom (the second circle's centre and radius and the split point, less the
 /// tangency the first circle gives up), so noise alone splits one turn in a thousand.
 const COMPOUND_CHI2: f64 = 18.47;
+
+/// A turn fitted as one compound curve is split when that lowers its residual sum of
+/// squares by more than this many noise variances ([`pair_split`]): the 99.9th
+/// percentile of χ² with two degrees of freedom (the pair's three parameters less the
+/// plain arc's one). Over 1 200 synthetic laps (seeds 7, 11, 13, 17) the turns found
+/// rose from 96.49 / 92.97 / 84.99 % to 97.23 / 93.96 / 86.07 % at 0.5 / 1 / 2 m of
+/// noise, the median mileage error went from 4.59 / 7.24 / 12.73 % to 4.62 / 7.20 /
+/// 12.73 % and the phantom turns from 51 / 92 / 215 to 52 / 92 / 215; over 1 200 others
+/// (seeds 19, 23, 29, 31), from 96.72 / 92.49 / 84.99 % to 97.33 / 93.57 / 86.10 %,
+/// from 4.74 / 7.34 / 13.91 % to 4.78 / 7.25 / 13.87 %, and from 64 / 85 / 207 to
+/// 64 / 85 / 209. (Measured before [`PAIR_OVER_CIRCLE_CHI2`] and the bridge of
+/// [`BRIDGE_EDGE_RATIO`] were added: at 9.21, the 99th percentile, 0.1–0.3 points more
+/// turns were found and the median error rose by 0.03–0.08 points.)
+const PAIR_CHI2: f64 = 13.82;
+
+/// How many noise variances a compound curve must fit the turn's own vertices better by
+/// than the single circle does ([`pair_split`]), the 95th percentile of χ² with one
+/// degree of freedom. Both lines of a turn may be chords through its end vertices, which
+/// lie on the turn, inside its tangent points: the plain arc held to such lines is too
+/// wide (47.7 m for a 40 m corner at 0.5 m of noise), and a pair with a wide first arc
+/// (97 m, then 41 m) beat it by 24 noise variances, where the circle held softly to the
+/// lines fitted the vertices as well as the pair (0.3).
+const PAIR_OVER_CIRCLE_CHI2: f64 = 3.84;
+
+/// How many noise variances a compound curve must fit better by than clothoid
+/// transitions that passed their test ([`pair_split`]): the 99.9th percentile of χ²
+/// with one degree of freedom, the pair's one parameter more.
+const PAIR_OVER_TRANSITION_CHI2: f64 = 10.83;
+
+/// The widest ratio of radii a compound curve may be split at ([`pair_split`]): past
+/// it, the pair is a kink where a line missed its turn (for a 26 m and 57 m compound
+/// between chords, a 3.9 m arc turning 30° into a 50 m one, that put the lap's
+/// mileage loss 88 % high).
+const PAIR_MAX_RATIO: f64 = 4.0;
+
+/// The turn's own vertices each arc of a compound curve needs to be split off
+/// ([`pair_split`]).
+const PAIR_MIN_VERTICES: usize = 2;
 
 /// A hand-traced turn's end vertex lies on its arc, some way past the tangent point: a
 /// person puts the next vertex where the line has turned visibly (on the real traces

@@ -500,6 +500,12 @@ fn a_tight_corner_traced_every_few_metres_is_found_with_its_radius() {
     for seed in 1..=10 {
         let arcs = fitted_lap(4, &[Piece::Arc(12.0, PI / 2.0)], 1.0, seed);
         corners += 4;
+        eprintln!(
+            "{seed}: {:?}",
+            arcs.iter()
+                .map(|a| (a.radius_m.unwrap().round(), a.turn_rad.to_degrees().round()))
+                .collect::<Vec<_>>()
+        );
         let whole: Vec<f64> = arcs
             .iter()
             .filter(|a| a.turn_rad > 60f64.to_radians())
@@ -728,4 +734,42 @@ fn a_turn_between_chords_is_not_squeezed_to_its_end_vertices() {
     let (r, se) = (turn.radius_m.unwrap(), turn.radius_se_m.unwrap());
     assert!((r - 94.25).abs() <= 1.96 * se, "{turn:?}");
     assert!(turn.rms_m < 1.5 * 0.5, "{turn:?}");
+}
+
+#[test]
+fn a_compound_turn_of_few_vertices_is_split_as_one_curve() {
+    use crate::synthetic::Piece;
+    // A lap of four corners, each 49° at 22 m then 41° at 54 m: a hand trace draws each
+    // arc as three or four vertices, too few for two circles fitted each on its own
+    // (they split 7 of the 40 corners so; the pair 25, at 0.95 and 1.01 of the radii).
+    let corner = [
+        Piece::Arc(22.0, 49f64.to_radians()),
+        Piece::Arc(54.0, 41f64.to_radians()),
+    ];
+    let (mut corners, mut tight, mut wide) = (0, Vec::new(), Vec::new());
+    for seed in 1..=10 {
+        let arcs = fitted_lap(4, &corner, 0.5, seed);
+        corners += 4;
+        // A split corner: two arcs that turn 90° together, the tighter first.
+        for p in arcs.windows(2) {
+            let (a, b) = (p[0].radius_m.unwrap(), p[1].radius_m.unwrap());
+            let turn = (p[0].turn_rad + p[1].turn_rad).to_degrees();
+            if a < b && (turn - 90.0).abs() < 10.0 {
+                tight.push(a / 22.0);
+                wide.push(b / 54.0);
+            }
+        }
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let split = tight.len();
+    assert!(
+        split * 10 >= corners * 6,
+        "{split} of {corners} corners split"
+    );
+    let (t, w) = (median(&mut tight), median(&mut wide));
+    eprintln!("split {split} of {corners}: {t} {w}");
+    assert!((t - 1.0).abs() < 0.1 && (w - 1.0).abs() < 0.1, "{t} {w}");
 }

@@ -232,6 +232,11 @@ impl Bend<'_> {
         })
     }
 
+    /// The plain tangent arc (L = 0) fitted best over R from half to twice `r0`.
+    pub fn plain(&self, r0: f64) -> Option<TransitionCurve> {
+        self.best_radius(r0, 0.0)
+    }
+
     /// d²RSS/dR² at (R, L), by central differences: the radius's precision.
     pub fn radius_curvature(&self, radius_m: f64, transition_m: f64) -> f64 {
         let h = 0.005 * radius_m;
