@@ -1411,7 +1411,15 @@ fn pair_split(
     transition_rss: Option<f64>,
 ) -> (Option<Vec<Part>>, f64) {
     let n = last + 1 - first;
-    if n < 3 || !one.rms_m.is_finite() {
+    // A turn of more vertices than the split is searched on gives each of its circles
+    // enough; one the single circle fits within the margin asked of the pair has nothing
+    // for it to explain. Neither costs a fit.
+    let own = &w.pts[first..=last];
+    let rss_one = circle_rss(own, one);
+    if !(3..=SPLIT_POINTS).contains(&n)
+        || !one.rms_m.is_finite()
+        || rss_one / (sigma * sigma) <= PAIR_OVER_CIRCLE_CHI2
+    {
         return (None, 0.0);
     }
     let (lo, hi) = (first.saturating_sub(1), (last + 1).min(w.pts.len() - 1));
@@ -1466,7 +1474,6 @@ fn pair_split(
         );
     }
     // The turn's own vertices, each scored by the nearer of the pair's circles.
-    let own = &w.pts[first..=last];
     let off_pair: f64 = own
         .iter()
         .map(|p| {
@@ -1475,7 +1482,7 @@ fn pair_split(
             d1.min(d2).powi(2)
         })
         .sum();
-    if (circle_rss(own, one) - off_pair) / (sigma * sigma) <= PAIR_OVER_CIRCLE_CHI2 {
+    if (rss_one - off_pair) / (sigma * sigma) <= PAIR_OVER_CIRCLE_CHI2 {
         return (None, 0.0);
     }
     let s_join = w.project(a1.to, lo, hi);
