@@ -437,6 +437,19 @@ struct Run {
     turn: f64,
 }
 
+impl Run {
+    /// The turn as a compound pair to fit to `points` between its `entry` and `exit` lines.
+    fn pair<'a>(&self, points: &'a [[f64; 2]], entry: Line, exit: Line) -> twoarc::Pair<'a> {
+        twoarc::Pair {
+            points,
+            entry,
+            exit,
+            sign: self.sign,
+            turn_hint: self.turn,
+        }
+    }
+}
+
 /// Traces with more vertices than this keep the analytic standard error: 32 refits of a
 /// 10 000-vertex trace take about 0.2 s, against the 20 ms the whole ingest → fit →
 /// weights chain is given for it. On logged synthetic laps (a vertex every 1 or 5 m) the
@@ -1334,13 +1347,7 @@ fn join_pairs(arcs: &mut [ArcFit], turns: &Turns, sigma: f64) {
         // 4 000-vertex trace took three times as long).
         let stride = (hi - lo + 1).div_ceil(3 * SPLIT_POINTS).max(1);
         let pts: Vec<[f64; 2]> = w.pts[lo..=hi].iter().step_by(stride).copied().collect();
-        let pair = twoarc::Pair {
-            points: &pts,
-            entry,
-            exit,
-            sign: run.sign,
-            turn_hint: run.turn,
-        };
+        let pair = run.pair(&pts, entry, exit);
         // The guess: the first circle's extent and turn.
         let u_in = transition::along(&pair.entry, run.sign);
         let p_in = point_at(w, a.s_in);
@@ -1437,13 +1444,7 @@ fn pair_split(
     let Some(plain) = bend.plain(one.radius_m) else {
         return (None, 0.0);
     };
-    let pair = twoarc::Pair {
-        points: &pts,
-        entry,
-        exit,
-        sign: run.sign,
-        turn_hint: run.turn,
-    };
+    let pair = run.pair(&pts, entry, exit);
     // Guesses: the plain arc, its turn shared at a third, a half and two thirds.
     let u_in = transition::along(&entry, run.sign);
     let (origin, foot) = (entry.foot(pts[0]), entry.foot(plain.centre));
