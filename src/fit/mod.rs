@@ -45,10 +45,10 @@
 //!    straight. A turn that test leaves whole is also fitted as one compound curve
 //!    between its lines ([`twoarc`]) against the plain arc tangent to both, a χ² test
 //!    with two degrees of freedom, which sees compounds drawn as three or four vertices
-//!    an arc (`pair_split`). A turn split in two is then refitted as one compound curve: two arcs
-//!    tangent to each other where they meet and each to its own line, three parameters
-//!    in all ([`twoarc`]), kept when it fits as well as the noise allows
-//!    (`join_pairs`). A dense trace's turn is searched on about 16 of its points (each part
+//!    an arc (`pair_split`). A turn split in two is then refitted as one compound
+//!    curve: two arcs tangent to each other where they meet and each to its own line,
+//!    three parameters in all ([`twoarc`]), kept when it fits as well as the noise
+//!    allows (`join_pairs`). A dense trace's turn is searched on about 16 of its points (each part
 //!    then refitted to all of its own), and only when one circle misses by more than
 //!    the noise allows, and not when clothoid transitions passed their test. The
 //!    radius's standard error comes from the fit's covariance, scaled by the larger of
@@ -226,6 +226,16 @@ impl Work {
     fn heading(&self, k: usize) -> f64 {
         let (a, b) = (self.pts[k], self.pts[k + 1]);
         (b[1] - a[1]).atan2(b[0] - a[0])
+    }
+
+    /// The vertices `first..=last` of a turn and one more on either side, a dense trace's
+    /// thinned to about 24 (what its clothoid and compound curves are fitted to), with
+    /// the first and last index taken.
+    fn near_points(&self, first: usize, last: usize) -> (usize, usize, Vec<[f64; 2]>) {
+        let (lo, hi) = (first.saturating_sub(1), (last + 1).min(self.pts.len() - 1));
+        let stride = ((hi - lo + 1) / 24).max(1);
+        let pts = self.pts[lo..=hi].iter().step_by(stride).copied().collect();
+        (lo, hi, pts)
     }
 
     /// Mean edge length of vertices `lo..=hi`, metres (`None` for a single vertex).
@@ -767,10 +777,7 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         let mut model_var_m2 = 0.0;
         if let (Some(en), Some(ex)) = (entry, exit) {
             let turn = run.turn.abs();
-            let lo = first.saturating_sub(1);
-            let hi = (last + 1).min(w.pts.len() - 1);
-            let stride = ((hi - lo + 1) / 24).max(1);
-            let near: Vec<[f64; 2]> = w.pts[lo..=hi].iter().step_by(stride).copied().collect();
+            let (_, _, near) = w.near_points(first, last);
             // The curve turns as much as its two lines do (the run's own sum of vertex
             // turns misses what lies beyond its end vertices).
             let lines_turn = transition::deflection(&en, &ex, run.sign);
@@ -1368,15 +1375,8 @@ fn join_pairs(arcs: &mut [ArcFit], turns: &Turns, sigma: f64) {
             w.project(fit.arcs[1].to, lo, hi),
         ];
         for (j, arc) in fit.arcs.iter().enumerate() {
-            let mut unit_covariance = [[f64::NAN; 3]; 3];
-            unit_covariance[2][2] = arc.unit_var_m2;
             let target = &mut arcs[i + j];
-            target.circle = circle::Circle {
-                centre: arc.centre,
-                radius_m: arc.radius_m,
-                rms_m: rms,
-                unit_covariance,
-            };
+            target.circle = arc.circle(rms);
             // The pair's residual is shared: its scatter is judged over all its points.
             target.n_points = pts.len();
             target.n_lines = 0;
@@ -1405,9 +1405,8 @@ fn join_pairs(arcs: &mut [ArcFit], turns: &Turns, sigma: f64) {
 /// [`PAIR_MIN_VERTICES`] of the turn's vertices, it fits the turn's own vertices
 /// better than `one` does (by [`PAIR_OVER_CIRCLE_CHI2`]) and clothoid transitions that
 /// passed their test (`transition_rss`, by [`PAIR_OVER_TRANSITION_CHI2`]). Declined on
-/// its gain, it
-/// returns, as [`split_turn`] does, its plausibility times the two radii's mean squared
-/// disagreement with the single circle `one`.
+/// its gain, it returns, as [`split_turn`] does, its plausibility times the two radii's
+/// mean squared disagreement with the single circle `one`.
 fn pair_split(
     w: &Work,
     (first, last): (usize, usize),
@@ -1429,10 +1428,7 @@ fn pair_split(
     {
         return (None, 0.0);
     }
-    let (lo, hi) = (first.saturating_sub(1), (last + 1).min(w.pts.len() - 1));
-    // A dense trace's turn on about 24 of its points, as its transitions are fitted.
-    let stride = ((hi - lo + 1) / 24).max(1);
-    let pts: Vec<[f64; 2]> = w.pts[lo..=hi].iter().step_by(stride).copied().collect();
+    let (lo, hi, pts) = w.near_points(first, last);
     let turn = transition::deflection(&entry, &exit, run.sign);
     let bend = transition::Bend {
         points: &pts,
@@ -1492,20 +1488,11 @@ fn pair_split(
         return (None, 0.0);
     }
     let rms_m = (fit.rss / pts.len() as f64).sqrt();
-    let part = |start: usize, count: usize, a: &twoarc::Arc| {
-        let mut unit_covariance = [[f64::NAN; 3]; 3];
-        unit_covariance[2][2] = a.unit_var_m2;
-        Part {
-            start,
-            count,
-            circle: circle::Circle {
-                centre: a.centre,
-                radius_m: a.radius_m,
-                rms_m,
-                unit_covariance,
-            },
-            model_var_m2: (1.0 - p) * disagreement(a.radius_m),
-        }
+    let part = |start: usize, count: usize, a: &twoarc::Arc| Part {
+        start,
+        count,
+        circle: a.circle(rms_m),
+        model_var_m2: (1.0 - p) * disagreement(a.radius_m),
     };
     (Some(vec![part(0, q, &a1), part(q, n - q, &a2)]), 0.0)
 }
@@ -1805,9 +1792,9 @@ const BRIDGE_EDGE_RATIO: f64 = 2.5;
 ///    and the shallow ends of transitions) and either by more than twice their own
 ///    noise or across an edge no longer than the run's own;
 /// 3. runs of one sign separated by one or two vertices whose edges are no longer than
-///    [`BRIDGE_EDGE_RATIO`] times the runs' longest, which undo less than half of their turning, and which each turn
-///    no less than the runs' curvature predicts, short of [`BRIDGE_SHORTFALL_SIGMAS`]
-///    of their own noise, are one turn (noise flipped those vertices; one that turns
+///    [`BRIDGE_EDGE_RATIO`] times the runs' longest, which undo less than half of
+///    their turning, and which each turn no less than the runs' curvature predicts,
+///    short of [`BRIDGE_SHORTFALL_SIGMAS`] of their own noise, are one turn (noise flipped those vertices; one that turns
 ///    less is a vertex on a straight between two turns);
 /// 4. a run is kept when its total change is at least `min_turn_deg`.
 fn find_runs(

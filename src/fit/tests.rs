@@ -500,12 +500,6 @@ fn a_tight_corner_traced_every_few_metres_is_found_with_its_radius() {
     for seed in 1..=10 {
         let arcs = fitted_lap(4, &[Piece::Arc(12.0, PI / 2.0)], 1.0, seed);
         corners += 4;
-        eprintln!(
-            "{seed}: {:?}",
-            arcs.iter()
-                .map(|a| (a.radius_m.unwrap().round(), a.turn_rad.to_degrees().round()))
-                .collect::<Vec<_>>()
-        );
         let whole: Vec<f64> = arcs
             .iter()
             .filter(|a| a.turn_rad > 60f64.to_radians())

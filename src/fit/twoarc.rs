@@ -32,6 +32,21 @@ pub struct Arc {
     pub unit_var_m2: f64,
 }
 
+impl Arc {
+    /// The arc as a circle whose points miss it by `rms_m`, its radius's unit variance
+    /// the only entry of the covariance known.
+    pub fn circle(&self, rms_m: f64) -> super::circle::Circle {
+        let mut unit_covariance = [[f64::NAN; 3]; 3];
+        unit_covariance[2][2] = self.unit_var_m2;
+        super::circle::Circle {
+            centre: self.centre,
+            radius_m: self.radius_m,
+            rms_m,
+            unit_covariance,
+        }
+    }
+}
+
 /// A fitted pair of arcs.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TwoArcs {
