@@ -460,6 +460,30 @@ fn a_vertex_that_turns_like_a_straight_is_no_bridge_between_two_turns() {
 }
 
 #[test]
+fn a_straight_drawn_as_two_chords_between_two_turns_splits_their_run() {
+    // From a synthetic hand trace at 0.5 m of noise: a 62 m left turn of three vertices,
+    // a 92 m straight drawn as two chords of 53 and 54 m, and a 64 m left turn. The
+    // vertex on the straight turns 3.9° (the chords leave the turns' inner vertices),
+    // which its long edges make significant, but the neighbours' curvature would turn
+    // it about 16°: it is the straight's, and the turns are two.
+    let theta_deg = [
+        0.0, 14.01, 15.29, 16.93, 3.92, 3.87, 10.2, 16.89, 8.0, 20.59, 0.0,
+    ];
+    let edges = [63.8, 13.8, 14.6, 53.2, 54.3, 15.7, 10.2, 20.2, 8.0, 17.3];
+    let theta: Vec<f64> = theta_deg.iter().map(|t: &f64| t.to_radians()).collect();
+    let runs = find_runs(
+        &theta,
+        &|i| edges[i],
+        0.5,
+        MAX_BEND_RADIUS_M,
+        &FitOptions::default(),
+    );
+    assert_eq!(runs.len(), 2, "{runs:?}");
+    assert_eq!((runs[0].first, runs[0].last), (1, 3), "{runs:?}");
+    assert!(runs[1].first > 4, "{runs:?}");
+}
+
+#[test]
 fn a_runs_vertices_on_the_straight_are_trimmed_and_its_tangent_points_kept() {
     // A turn of four vertices 20 m apart, turning 0.2 rad each (an arc of 100 m), whose
     // run also took two vertices of the straight before it, 150 m and 80 m edges apart,
