@@ -1164,6 +1164,20 @@ fn clip_to_deflection(arcs: &mut [ArcFit], turns: &Turns) {
     }
 }
 
+/// How many of its halves' mean edges the chord between a chicane's facing end vertices
+/// may span for [`touch_chicane_halves`] to take the halves as meeting. A person puts a
+/// vertex every 6–18° of heading (12° at the median on the F1 traces), so the inflection
+/// lies up to 18° of heading past each half's end vertex: for halves of like radius, up
+/// to three of their 12° edges apart. At twice the mean edge a chicane half drawn as
+/// one vertex was missed whenever the inflection fell mid-edge (a 16 m half 8.8 m from
+/// its 13.5 m partner's last vertex, whose edges were 3.9 m, came out a 82 m arc turning
+/// 6° of its 43°). Over 1 200 synthetic laps (seeds 7, 11, 13, 17) at 2 → 3 the median
+/// mileage error went 4.62 / 7.20 / 12.73 % → 4.54 / 7.09 / 12.73 % at 0.5 / 1 / 2 m of
+/// noise, with 43 / 87 / 214 → 44 / 89 / 214 phantom turns (held out, seeds 19, 23, 29,
+/// 31: 4.78 / 7.24 / 13.87 % → 4.75 / 7.17 / 13.96 %); at 4, 4.40 / 7.10 / 12.73 % with
+/// 46 / 91 / 215 phantoms.
+const CHICANE_JUNCTION_EDGES: f64 = 3.0;
+
 /// Vertices a chicane half may have for [`touch_chicane_halves`] to refit it.
 const TOUCHING_MAX_POINTS: usize = 3;
 
@@ -1220,14 +1234,14 @@ fn touch_chicane_halves(arcs: &mut [ArcFit], c: &Turns, chords: &[Option<Vec<usi
             continue;
         }
         // Halves that meet: the chord between their facing end vertices no longer than
-        // twice the mean edge of either (a straight drawn as one long chord between
-        // opposite turns is not a chicane).
+        // CHICANE_JUNCTION_EDGES times the mean edge of either (a straight drawn as one
+        // long chord between opposite turns is not a chicane).
         let edge =
             c.w.mean_edge_m(c.ends[a])
                 .into_iter()
                 .chain(c.w.mean_edge_m(c.ends[b]))
                 .fold(0.0f64, f64::max);
-        if dist(v(c.ends[a].1), v(c.ends[b].0)) > 2.0 * edge {
+        if dist(v(c.ends[a].1), v(c.ends[b].0)) > CHICANE_JUNCTION_EDGES * edge {
             continue;
         }
         let run = &c.runs[p];

@@ -668,6 +668,50 @@ fn a_chicane_half_of_two_vertices_touches_its_other_half() {
 }
 
 #[test]
+fn a_chicane_half_of_one_vertex_mid_edge_from_its_partner_touches_it() {
+    // Part of a synthetic hand trace at 0.5 m of noise (seed 7, course 16): a 12.7 m
+    // hairpin, a 154 m straight, then a chicane with no straight between its halves: a
+    // 13.5 m left turning 58° (four vertices 3–4 m apart) and a 16.1 m right turning
+    // 43°, drawn as one vertex 8.8 m past the left half's last, onto a 168 m straight.
+    // Taken for a straight between opposite turns, the right half was held to the chord
+    // through that vertex and came out 82 m turning 6°.
+    let pts = vec![
+        [215.9, -322.7],
+        [216.2, -319.1],
+        [217.3, -319.2],
+        [217.1, -314.3],
+        [216.4, -312.1],
+        [215.6, -310.0],
+        [126.7, -183.2],
+        [124.4, -179.4],
+        [121.6, -178.8],
+        [117.9, -176.5],
+        [109.1, -176.3],
+        [58.7, -135.6],
+        [-27.3, -61.0],
+        [-32.4, -55.5],
+        [-35.9, -44.9],
+    ];
+    let c = course(pts, false);
+    let f = fit_at(&c, 0.5);
+    let right: Vec<&Segment> = f
+        .segments
+        .iter()
+        .filter(|s| {
+            s.kind == SegmentKind::Arc
+                && s.turn_rad < 0.0
+                && dist(c.point_at(0.5 * (s.start_m + s.end_m)), [109.1, -176.3]) < 15.0
+        })
+        .collect();
+    let [half] = right[..] else {
+        panic!("one right-hand arc at the chicane: {right:?}");
+    };
+    let turn = -half.turn_rad.to_degrees();
+    assert!((43.3 / 2.0..43.3 * 1.5).contains(&turn), "{half:?}");
+    assert!(half.radius_m.unwrap() < 16.1 * 2.0, "{half:?}");
+}
+
+#[test]
 fn a_straights_vertex_that_turns_a_degree_on_long_edges_does_not_join_two_turns() {
     // Part of a synthetic hand trace at 0.5 m of noise (seed 11, course 22): a 211 m arc,
     // a 250 m straight drawn with two vertices that turn 1–2° on edges of 120 m
