@@ -43,19 +43,7 @@ impl Line {
 /// the point on its far side, away from the corner, where no turn drives. `None` for
 /// parallel lines, or a point outside the corner.
 pub fn tangent_through(a: &Line, b: &Line, p: [f64; 2]) -> Option<([f64; 2], f64)> {
-    // The centre at radius r solves n_a·c = d_a + r, n_b·c = d_b + r: c = corner + r·u.
-    let det = a.n[0] * b.n[1] - a.n[1] * b.n[0];
-    if det.abs() < 1e-9 {
-        return None;
-    }
-    let solve = |ra: f64, rb: f64| {
-        [
-            (ra * b.n[1] - rb * a.n[1]) / det,
-            (a.n[0] * rb - b.n[0] * ra) / det,
-        ]
-    };
-    let corner = solve(a.d, b.d);
-    let u = solve(1.0, 1.0);
+    let (corner, u) = corner_and_step(a, b)?;
     // |p − corner − r·u|² = r²: (u·u − 1) r² − 2 (q·u) r + q·q = 0.
     let q = [p[0] - corner[0], p[1] - corner[1]];
     let (qa, qb, qq) = (
@@ -77,6 +65,31 @@ pub fn tangent_through(a: &Line, b: &Line, p: [f64; 2]) -> Option<([f64; 2], f64
         })
 }
 
+/// Where two lines meet, and how far the centre of a circle tangent to both (normals
+/// towards it) lies from there per metre of radius: the circle of radius r has its
+/// centre at `corner + r·u`, solving n_a·c = d_a + r and n_b·c = d_b + r. `None` for
+/// parallel lines.
+fn corner_and_step(a: &Line, b: &Line) -> Option<([f64; 2], [f64; 2])> {
+    let det = a.n[0] * b.n[1] - a.n[1] * b.n[0];
+    if det.abs() < 1e-9 {
+        return None;
+    }
+    let solve = |ra: f64, rb: f64| {
+        [
+            (ra * b.n[1] - rb * a.n[1]) / det,
+            (a.n[0] * rb - b.n[0] * ra) / det,
+        ]
+    };
+    Some((solve(a.d, b.d), solve(1.0, 1.0)))
+}
+
+/// The centre of the circle of radius `r` tangent to two lines (normals towards it).
+/// `None` for parallel lines.
+pub fn tangent_centre(a: &Line, b: &Line, r: f64) -> Option<[f64; 2]> {
+    let (corner, u) = corner_and_step(a, b)?;
+    Some([corner[0] + r * u[0], corner[1] + r * u[1]])
+}
+
 /// A fitted circle and its uncertainty.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Circle {
@@ -88,6 +101,24 @@ pub struct Circle {
     pub rms_m: f64,
     /// `(JᵀJ)⁻¹` in the parameter order (cx, cy, r), for unit noise; scale by σ².
     pub unit_covariance: [[f64; 3]; 3],
+}
+
+impl Circle {
+    /// A circle no fit determined, standing in for a turn's curve: no scatter and no
+    /// covariance (both NaN).
+    pub fn unfitted(centre: [f64; 2], radius_m: f64) -> Self {
+        Self {
+            centre,
+            radius_m,
+            rms_m: f64::NAN,
+            unit_covariance: [[f64::NAN; 3]; 3],
+        }
+    }
+
+    /// Whether this is an [`unfitted`](Self::unfitted) circle.
+    pub fn is_unfitted(&self) -> bool {
+        self.rms_m.is_nan()
+    }
 }
 
 /// The mean of some points (NaN for none).

@@ -745,11 +745,17 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
                 .unwrap_or((c.centre, c.radius_m));
             circle = fit_circle(&pts, &tangents, refit).or(Some(c));
         }
-        let circle = circle.unwrap_or(circle::Circle {
-            centre: guess.0,
-            radius_m: guess.1,
-            rms_m: f64::NAN,
-            unit_covariance: [[f64::NAN; 3]; 3],
+        // No circle fits: a turn drawn as one vertex where both its lines meet (a chord
+        // through it on either side), which any radius whose tangent points lie on its
+        // edges draws. The start's radius stands in, tangent to both lines so that the
+        // arc is centred on their corner, and the segment says that nothing holds it
+        // (its standard error is the radius itself).
+        let circle = circle.unwrap_or_else(|| {
+            let centre = match tangents[..] {
+                [en, ex] => circle::tangent_centre(&en, &ex, guess.1),
+                _ => None,
+            };
+            circle::Circle::unfitted(centre.unwrap_or(guess.0), guess.1)
         });
         // Extents: tangent points on the lines, else the middle of the edge to the
         // neighbouring turn.
@@ -1028,7 +1034,11 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         } else {
             pooled
         };
-        let se = (c.unit_covariance[2][2] * scale * scale + a.model_var_m2).sqrt();
+        let se = if c.is_unfitted() {
+            c.radius_m
+        } else {
+            (c.unit_covariance[2][2] * scale * scale + a.model_var_m2).sqrt()
+        };
         let direction = if a.run.sign > 0.0 {
             Direction::Left
         } else {

@@ -712,6 +712,53 @@ fn a_chicane_half_of_one_vertex_mid_edge_from_its_partner_touches_it() {
 }
 
 #[test]
+fn a_turn_drawn_as_one_vertex_between_chords_is_centred_on_it_and_held_by_nothing() {
+    // Part of a synthetic hand trace at 0.5 m of noise (seed 7, course 153): a 56 m left
+    // turn, a 94.5 m straight with no vertex of its own, a 38 m left turning 26.5° drawn
+    // as one vertex, a 341 m straight, and a 17 m hairpin. Both lines at the lone vertex
+    // are chords through it: no circle tangent to both passes through it, and nothing
+    // measures its radius. The stand-in arc was placed by a centre off both lines and
+    // came out over the straight before the vertex, with a standard error of 1 %.
+    let pts = vec![
+        [-137.5, 69.9],
+        [-135.9, 67.4],
+        [-131.3, 64.5],
+        [-27.0, 6.5],
+        [-15.7, 2.6],
+        [-10.1, 0.5],
+        [1.0, 0.0],
+        [105.3, 0.6],
+        [342.7, 119.7],
+        [418.4, 157.6],
+        [421.3, 160.6],
+        [422.9, 161.7],
+        [424.9, 165.2],
+        [425.6, 169.2],
+    ];
+    let vertex = [105.3, 0.6];
+    let c = course(pts, false);
+    let f = fit_at(&c, 0.5);
+    let arcs: Vec<&Segment> = f
+        .segments
+        .iter()
+        .filter(|s| s.kind == SegmentKind::Arc)
+        .collect();
+    let lone = arcs
+        .iter()
+        .min_by(|a, b| {
+            let d = |s: &Segment| dist(c.point_at(0.5 * (s.start_m + s.end_m)), vertex);
+            d(a).total_cmp(&d(b))
+        })
+        .expect("arcs");
+    let mid = c.point_at(0.5 * (lone.start_m + lone.end_m));
+    assert!(dist(mid, vertex) < 10.0, "{lone:?}");
+    let turn = lone.turn_rad.to_degrees();
+    assert!((20.0..33.0).contains(&turn), "{lone:?}");
+    let (r, se) = (lone.radius_m.unwrap(), lone.radius_se_m.unwrap());
+    assert!(se >= r, "{lone:?}");
+}
+
+#[test]
 fn a_straights_vertex_that_turns_a_degree_on_long_edges_does_not_join_two_turns() {
     // Part of a synthetic hand trace at 0.5 m of noise (seed 11, course 22): a 211 m arc,
     // a 250 m straight drawn with two vertices that turn 1–2° on edges of 120 m
