@@ -12,6 +12,15 @@ fn fit_at(course: &Course, noise_m: f64) -> FittedCourse {
     )
 }
 
+/// The fitted arc whose middle lies nearest `q`, and how far from it.
+fn arc_nearest<'a>(c: &Course, f: &'a FittedCourse, q: [f64; 2]) -> Option<(&'a Segment, f64)> {
+    f.segments
+        .iter()
+        .filter(|s| s.kind == SegmentKind::Arc)
+        .map(|s| (s, dist(c.point_at(0.5 * (s.start_m + s.end_m)), q)))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+}
+
 fn course(points: Vec<[f64; 2]>, closed: bool) -> Course {
     let length_m = crate::course::polyline_length(&points, closed);
     Course {
@@ -610,18 +619,10 @@ fn a_straights_vertices_by_a_corner_are_the_corners() {
         [370.4, 683.3],
         [360.0, 691.5],
     ];
-    let corner_at = [472.8, 426.8];
     let c = course(pts, false);
     let f = fit_at(&c, 0.5);
-    let arcs: Vec<&Segment> = f
-        .segments
-        .iter()
-        .filter(|s| s.kind == SegmentKind::Arc)
-        .collect();
-    let corner = arcs
-        .iter()
-        .find(|s| dist(c.point_at(0.5 * (s.start_m + s.end_m)), corner_at) < 10.0)
-        .unwrap_or_else(|| panic!("no arc at the corner: {arcs:?}"));
+    let (corner, off_m) = arc_nearest(&c, &f, [472.8, 426.8]).expect("arcs");
+    assert!(off_m < 10.0, "no arc at the corner: {corner:?}");
     assert!(corner.turn_rad > 20f64.to_radians(), "{corner:?}");
     assert!(corner.length_m < 20.0, "{corner:?}");
     assert!(corner.radius_m.unwrap() < 2.0 * 12.3, "{corner:?}");
@@ -735,23 +736,10 @@ fn a_turn_drawn_as_one_vertex_between_chords_is_centred_on_it_and_held_by_nothin
         [424.9, 165.2],
         [425.6, 169.2],
     ];
-    let vertex = [105.3, 0.6];
     let c = course(pts, false);
     let f = fit_at(&c, 0.5);
-    let arcs: Vec<&Segment> = f
-        .segments
-        .iter()
-        .filter(|s| s.kind == SegmentKind::Arc)
-        .collect();
-    let lone = arcs
-        .iter()
-        .min_by(|a, b| {
-            let d = |s: &Segment| dist(c.point_at(0.5 * (s.start_m + s.end_m)), vertex);
-            d(a).total_cmp(&d(b))
-        })
-        .expect("arcs");
-    let mid = c.point_at(0.5 * (lone.start_m + lone.end_m));
-    assert!(dist(mid, vertex) < 10.0, "{lone:?}");
+    let (lone, off_m) = arc_nearest(&c, &f, [105.3, 0.6]).expect("arcs");
+    assert!(off_m < 10.0, "{lone:?}");
     let turn = lone.turn_rad.to_degrees();
     assert!((20.0..33.0).contains(&turn), "{lone:?}");
     let (r, se) = (lone.radius_m.unwrap(), lone.radius_se_m.unwrap());
