@@ -104,15 +104,28 @@ pub struct Circle {
 }
 
 impl Circle {
-    /// A circle no fit determined, standing in for a turn's curve: no scatter and no
-    /// covariance (both NaN).
-    pub fn unfitted(centre: [f64; 2], radius_m: f64) -> Self {
+    /// A circle from a fit that measured only its radius's unit variance: the rest of
+    /// its covariance is unknown (NaN).
+    pub fn with_radius_variance(
+        centre: [f64; 2],
+        radius_m: f64,
+        rms_m: f64,
+        unit_var_m2: f64,
+    ) -> Self {
+        let mut unit_covariance = [[f64::NAN; 3]; 3];
+        unit_covariance[2][2] = unit_var_m2;
         Self {
             centre,
             radius_m,
-            rms_m: f64::NAN,
-            unit_covariance: [[f64::NAN; 3]; 3],
+            rms_m,
+            unit_covariance,
         }
+    }
+
+    /// A circle no fit determined, standing in for a turn's curve: no scatter and no
+    /// covariance (both NaN).
+    pub fn unfitted(centre: [f64; 2], radius_m: f64) -> Self {
+        Self::with_radius_variance(centre, radius_m, f64::NAN, f64::NAN)
     }
 
     /// Whether this is an [`unfitted`](Self::unfitted) circle.

@@ -814,16 +814,15 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
                     let curv = bend.radius_curvature(best.radius_m, best.transition_m);
                     let (a1, a2) = (at(p1).clamp(a0, a3), at(p2).clamp(a0, a3));
                     let dof_n = (near.len()).saturating_sub(2).max(1);
-                    let mut cov = [[f64::NAN; 3]; 3];
-                    cov[2][2] = if curv > 0.0 { 2.0 / curv } else { f64::NAN };
+                    let unit_var_m2 = if curv > 0.0 { 2.0 / curv } else { f64::NAN };
                     transition_fit = Some((
                         ArcFit {
-                            circle: circle::Circle {
-                                centre: best.centre,
-                                radius_m: best.radius_m,
-                                rms_m: (best.rss / dof_n as f64).sqrt(),
-                                unit_covariance: cov,
-                            },
+                            circle: circle::Circle::with_radius_variance(
+                                best.centre,
+                                best.radius_m,
+                                (best.rss / dof_n as f64).sqrt(),
+                                unit_var_m2,
+                            ),
                             run: *run,
                             run_index: k,
                             n_points: near.len(),

@@ -208,15 +208,14 @@ impl Half<'_> {
             (None, Some(down)) => slope(&self.residuals(c, r).collect::<Vec<_>>(), &down, h),
             (None, None) => 0.0,
         };
-        let mut unit_covariance = [[f64::NAN; 3]; 3];
-        unit_covariance[2][2] = if jtj > 0.0 { 1.0 / jtj } else { f64::INFINITY };
+        let unit_var_m2 = if jtj > 0.0 { 1.0 / jtj } else { f64::INFINITY };
         Some(Touching {
-            circle: Circle {
-                centre: c,
-                radius_m: r,
-                rms_m: (rss / (self.points.len() + self.shared.len()) as f64).sqrt(),
-                unit_covariance,
-            },
+            circle: Circle::with_radius_variance(
+                c,
+                r,
+                (rss / (self.points.len() + self.shared.len()) as f64).sqrt(),
+                unit_var_m2,
+            ),
             junction,
             tangent_point,
             rss,

@@ -36,14 +36,12 @@ impl Arc {
     /// The arc as a circle whose points miss it by `rms_m`, its radius's unit variance
     /// the only entry of the covariance known.
     pub fn circle(&self, rms_m: f64) -> super::circle::Circle {
-        let mut unit_covariance = [[f64::NAN; 3]; 3];
-        unit_covariance[2][2] = self.unit_var_m2;
-        super::circle::Circle {
-            centre: self.centre,
-            radius_m: self.radius_m,
+        super::circle::Circle::with_radius_variance(
+            self.centre,
+            self.radius_m,
             rms_m,
-            unit_covariance,
-        }
+            self.unit_var_m2,
+        )
     }
 }
 
