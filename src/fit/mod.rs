@@ -781,24 +781,21 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         // weighted by how plausible the other model is (each model's weight from its
         // BIC, as in Bayesian model averaging).
         let mut model_var_m2 = 0.0;
+        // The plain tangent arc between the lines, where the clothoid test fitted it.
+        let mut plain_arc = None;
         if let (Some(en), Some(ex)) = (entry, exit) {
             let turn = run.turn.abs();
             let (_, _, near) = w.near_points(first, last);
             // The curve turns as much as its two lines do (the run's own sum of vertex
             // turns misses what lies beyond its end vertices).
-            let lines_turn = transition::deflection(&en, &ex, run.sign);
-            let bend = transition::Bend {
-                points: &near,
-                entry: en,
-                exit: ex,
-                sign: run.sign,
-                turn: lines_turn,
-            };
+            let bend = transition::Bend::between(&near, en, ex, run.sign);
+            let lines_turn = bend.turn;
             let plausible = (20f64.to_radians()..170f64.to_radians()).contains(&turn)
                 && (lines_turn - turn).abs() < 30f64.to_radians()
                 && circle.rms_m.is_finite()
                 && near.len() >= 4;
             if let Some((plain, best)) = plausible.then(|| bend.fit(circle.radius_m)).flatten() {
+                plain_arc = Some(plain);
                 let n = near.len() as f64;
                 let gain = (plain.rss - best.rss) / (sigma * sigma);
                 let at = |q| w.project(q, lo_edge, hi_edge);
@@ -865,9 +862,9 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         // Else the turn as one compound curve, against the plain arc between its lines.
         let (split, declined_var_m2) = match (split, entry, exit) {
             (None, Some(en), Some(ex)) if !dense_transition => {
-                let transition_rss = transition_fit.as_ref().map(|t| t.1);
+                let tested = plain_arc.map(|p| (p, transition_fit.as_ref().map(|t| t.1)));
                 let (parts, declined) =
-                    pair_split(&w, ends[k], (en, ex), run, &circle, sigma, transition_rss);
+                    pair_split(&w, ends[k], (en, ex), run, &circle, sigma, tested);
                 let lo = *range.start();
                 (parts.map(|p| (p, lo)), declined_var_m2.max(declined))
             }
@@ -1427,7 +1424,9 @@ fn join_pairs(arcs: &mut [ArcFit], turns: &Turns, sigma: f64) {
 /// more than 30 % and at most [`PAIR_MAX_RATIO`] times, each arc holds
 /// [`PAIR_MIN_VERTICES`] of the turn's vertices, it fits the turn's own vertices
 /// better than `one` does (by [`PAIR_OVER_CIRCLE_CHI2`]) and clothoid transitions that
-/// passed their test (`transition_rss`, by [`PAIR_OVER_TRANSITION_CHI2`]). Declined on
+/// passed their test (by [`PAIR_OVER_TRANSITION_CHI2`]). `tested` is what the clothoid
+/// test fitted on the same points, when it ran: the plain arc, and the transitions'
+/// residual sum of squares if they passed. Declined on
 /// its gain, it returns, as [`split_turn`] does, its plausibility times the two radii's
 /// mean squared disagreement with the single circle `one`.
 fn pair_split(
@@ -1437,7 +1436,7 @@ fn pair_split(
     run: &Run,
     one: &circle::Circle,
     sigma: f64,
-    transition_rss: Option<f64>,
+    tested: Option<(transition::TransitionCurve, Option<f64>)>,
 ) -> (Option<Vec<Part>>, f64) {
     let n = last + 1 - first;
     // A turn of more vertices than the split is searched on gives each of its circles
@@ -1452,16 +1451,14 @@ fn pair_split(
         return (None, 0.0);
     }
     let (lo, hi, pts) = w.near_points(first, last);
-    let turn = transition::deflection(&entry, &exit, run.sign);
-    let bend = transition::Bend {
-        points: &pts,
-        entry,
-        exit,
-        sign: run.sign,
-        turn,
-    };
-    let Some(plain) = bend.plain(one.radius_m) else {
-        return (None, 0.0);
+    let bend = transition::Bend::between(&pts, entry, exit, run.sign);
+    let turn = bend.turn;
+    let (plain, transition_rss) = match tested {
+        Some(tested) => tested,
+        None => match bend.plain(one.radius_m) {
+            Some(plain) => (plain, None),
+            None => return (None, 0.0),
+        },
     };
     let pair = run.pair(&pts, entry, exit);
     // Guesses: the plain arc, its turn shared at a third, a half and two thirds.

@@ -197,7 +197,19 @@ pub struct Bend<'a> {
     pub turn: f64,
 }
 
-impl Bend<'_> {
+impl<'a> Bend<'a> {
+    /// The turn traced by `points` between its `entry` and `exit` lines, turning as much
+    /// as the lines deflect.
+    pub fn between(points: &'a [[f64; 2]], entry: Line, exit: Line, sign: f64) -> Self {
+        Self {
+            points,
+            entry,
+            exit,
+            sign,
+            turn: deflection(&entry, &exit, sign),
+        }
+    }
+
     fn curve(&self, radius_m: f64, transition_m: f64) -> Option<Built> {
         build(
             &self.entry,
