@@ -17,7 +17,9 @@
 //!    span a straight drawn as one long chord) seed turns; runs of seeds of one sign grow
 //!    over neighbours that turn alike, bridge a vertex or two that noise flipped (even
 //!    when they formed a short opposite run that undoes less than half the turn), and
-//!    never chain or bridge across a straight drawn as one long chord; a sign change
+//!    never chain or bridge across a straight drawn as one long chord, nor over a
+//!    vertex that turns far short of its neighbours' curvature (a straight drawn as two
+//!    chords, which splits the run); a sign change
 //!    starts a new turn, so chicanes split (`find_runs`). Turns whose total
 //!    heading change is below `min_turn_deg` stay in the straights. A closed lap is cut
 //!    in the middle of its longest edge, so a turn across the start/finish line stays
@@ -36,7 +38,10 @@
 //!    the turn is a weak constraint, and one whose vertices scatter more than the noise
 //!    is weaker by as much). Where no circle of a road's radius fits (vertices bunched
 //!    closer than the noise shows curvature), the circle tangent to both lines through
-//!    their centroid stands in ([`circle::tangent_through`]). A vertex at the turn's
+//!    their centroid stands in ([`circle::tangent_through`]); where even that fails (a
+//!    turn of one vertex where both its lines meet, chords through it), a stand-in
+//!    radius, centred tangent to both lines on their corner, whose standard error is
+//!    the radius itself (`Circle::unfitted`). A vertex at the turn's
 //!    edge that sits far off the circle belongs to the straight and is dropped. A turn
 //!    that two circles explain significantly better than one (a χ² test on the fall in
 //!    residuals, every vertex of the turn counted) is split, and each part may split
@@ -48,8 +53,8 @@
 //!    an arc (`pair_split`). A turn split in two is then refitted as one compound
 //!    curve: two arcs tangent to each other where they meet and each to its own line,
 //!    three parameters in all ([`twoarc`]), kept when it fits as well as the noise
-//!    allows (`join_pairs`). A dense trace's turn is searched on about 16 of its points (each part
-//!    then refitted to all of its own), and only when one circle misses by more than
+//!    allows (`join_pairs`). A dense trace's turn is searched on about 16 of its points
+//!    (each part then refitted to all of its own), and only when one circle misses by more than
 //!    the noise allows, and not when clothoid transitions passed their test. The
 //!    radius's standard error comes from the fit's covariance, scaled by the larger of
 //!    the arc's own scatter and the lap's pooled residual noise, plus
@@ -1808,15 +1813,17 @@ const BRIDGE_EDGE_RATIO: f64 = 2.5;
 ///    belongs to another turn);
 /// 2. consecutive seeds of one sign form a run (unless the edge between them is a
 ///    straight drawn as one long chord, or the vertex between two of them turns far
-///    short of its neighbours' curvature: a straight drawn as two chords), which grows over neighbours that turn
+///    short of its neighbours' curvature: a straight drawn as two chords), which
+///    grows over neighbours that turn
 ///    the same way by at least a third of the run's typical vertex (the tangent points
 ///    and the shallow ends of transitions) and either by more than twice their own
 ///    noise or across an edge no longer than the run's own;
 /// 3. runs of one sign separated by one or two vertices whose edges are no longer than
 ///    [`BRIDGE_EDGE_RATIO`] times the runs' longest, which undo less than half of
 ///    their turning, and which each turn no less than the runs' curvature predicts,
-///    short of [`BRIDGE_SHORTFALL_SIGMAS`] of their own noise, are one turn (noise flipped those vertices; one that turns
-///    less is a vertex on a straight between two turns);
+///    short of [`BRIDGE_SHORTFALL_SIGMAS`] of their own noise, are one turn (noise
+///    flipped those vertices; one that turns less is a vertex on a straight between
+///    two turns);
 /// 4. a run is kept when its total change is at least `min_turn_deg`.
 fn find_runs(
     theta: &[f64],
