@@ -487,15 +487,16 @@ fn venue_add_copies_refuses_to_overwrite_and_writes_nothing_on_bad_input() {
 #[test]
 fn a_smooth_surveys_refits_keep_its_turns_whole() {
     // Silesia's CSV is a smooth survey: its vertices scatter 0.005 m about their
-    // neighbours' chords, but its fit leaves 0.46 m, the track's own departure from
-    // circles and clothoids. Refitted with 0.46 m of fresh noise, 7 of 32 refits cut a
-    // turn into a "straight" and an arc of 2–8 m (the track's tightest is 26 m), and the
-    // mileage interval ran 0.00–13 MPG around 0.26. The refits' noise is now capped at
-    // three times the measured noise.
+    // neighbours' chords, but its fit leaves 0.46 m (0.25 m since fit v32 splits the
+    // corners that tighten), the track's own departure from circles and clothoids.
+    // Refitted with 0.46 m of fresh noise, 7 of 32 refits cut a turn into a "straight"
+    // and an arc of 2–8 m (the track's tightest is 20–26 m), and the mileage interval
+    // ran 0.00–13 MPG around 0.26. The refits' noise is now capped at three times the
+    // measured noise.
     let bytes = std::fs::read("tracks/silesia-ring/silesia_ring.csv").unwrap();
     let course = ingest(&bytes, TraceFormat::ShellCsv, &IngestOptions::default()).unwrap();
     let fitted = fit(&course, &FitOptions::default());
-    assert!(fitted.noise_m > 0.3, "the fit leaves {} m", fitted.noise_m);
+    assert!(fitted.noise_m > 0.2, "the fit leaves {} m", fitted.noise_m);
     assert_eq!(fitted.replicates.len(), 32);
     let tightest = |f: &ackertrack::fit::FittedCourse| {
         f.segments

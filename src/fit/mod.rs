@@ -55,7 +55,8 @@
 //!    three parameters in all ([`twoarc`]), kept when it fits as well as the noise
 //!    allows (`join_pairs`). A dense trace's turn is searched on about 16 of its points
 //!    (each part then refitted to all of its own), and only when one circle misses by more than
-//!    the noise allows, and not when clothoid transitions passed their test. The
+//!    the noise allows, and not when clothoid transitions passed their test and fit within
+//!    the noise; where they passed but miss by more (a corner that tightens), on about 32. The
 //!    radius's standard error comes from the fit's covariance, scaled by the larger of
 //!    the arc's own scatter and the lap's pooled residual noise, plus
 //!    the variance of the choices the trace cannot settle: whether to split (and
@@ -844,16 +845,33 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         // drew as one chord) fits several circles far better than one. The split is tried
         // on every vertex of the turn, before edge vertices were dropped: those that sat
         // far off the single circle are the ones a second circle explains. On a dense
-        // trace a clothoid that passed its test is the better model: there its
-        // transitions are measurable, and several circles would only imitate them.
-        let dense_transition = transition_fit.is_some() && full_pts.len() > SPLIT_POINTS;
+        // trace a clothoid that passed its test and fits within the noise is the better
+        // model: there its transitions are measurable, and several circles would only
+        // imitate them. One that misses by far more is a turn whose curvature changes
+        // otherwise, and the split is tried on it as on any other: Silesia's first
+        // corner tightens from 50 to 20 m, and its clothoids missed by 4.6 m rms where
+        // the trace's noise is 0.005 m. Over 300 synthetic laps logged every 5 m (seeds
+        // 7, 11, 13), with MISFIT_SPLIT_POINTS, recall rose from 94.4 / 92.8 / 84.7 % to
+        // 98.7 / 95.8 / 87.4 % at 0.5 / 1 / 2 m of noise, the phantoms went from 67 / 56
+        // / 214 to 69 / 58 / 227, and of the nine median mileage errors (three seeds at
+        // three noise levels) six fell, by up to 1.0 point, two held and one rose by 0.08.
+        let dense_transition = full_pts.len() > SPLIT_POINTS
+            && transition_fit.as_ref().is_some_and(|(t, rss)| {
+                within_noise(*rss, sigma, t.n_points.saturating_sub(2).max(1))
+            });
+        let split_points = if transition_fit.is_some() {
+            MISFIT_SPLIT_POINTS
+        } else {
+            SPLIT_POINTS
+        };
         let (split, declined_var_m2) = if dense_transition {
             (None, 0.0)
         } else {
-            match split_sampled(&full_pts, entry, exit, &circle, sigma) {
+            match split_sampled(&full_pts, entry, exit, &circle, sigma, split_points) {
                 (Some(parts), _) => (Some((parts, *range.start())), 0.0),
                 (None, full_declined) if pts.len() < full_pts.len() => {
-                    let (parts, declined) = split_sampled(&pts, entry, exit, &circle, sigma);
+                    let (parts, declined) =
+                        split_sampled(&pts, entry, exit, &circle, sigma, split_points);
                     (parts.map(|p| (p, lo_idx)), declined.max(full_declined))
                 }
                 (None, full_declined) => (None, full_declined),
@@ -1546,7 +1564,15 @@ const SPLIT_DEPTH: usize = 2;
 /// is thinned to about this many (the split's position and need show at that spacing).
 const SPLIT_POINTS: usize = 16;
 
-/// [`split_turn`] on at most about [`SPLIT_POINTS`] of the turn's points, each part then
+/// [`SPLIT_POINTS`] for a dense turn whose clothoid transitions passed their test but
+/// missed by more than the noise allows: its curvature changes along it otherwise, and
+/// a stretch tighter than the rest can be shorter than 16 samples resolve. Three logged
+/// corners tightening from 50 to 20 m (the 20 m arc 7.7 m long) came out 22 % short of
+/// their mileage loss at 16, 6 % at 32; on 300 synthetic laps logged every 5 m, whose
+/// corners never tighten so, the median mileage error moved by at most 0.5 points.
+const MISFIT_SPLIT_POINTS: usize = 32;
+
+/// [`split_turn`] on at most about `points` of the turn's points, each part then
 /// refitted to all of its own points.
 fn split_sampled(
     pts: &[[f64; 2]],
@@ -1554,8 +1580,9 @@ fn split_sampled(
     exit: Option<Line>,
     one: &circle::Circle,
     sigma: f64,
+    points: usize,
 ) -> (Option<Vec<Part>>, f64) {
-    let stride = pts.len().div_ceil(SPLIT_POINTS).max(1);
+    let stride = pts.len().div_ceil(points).max(1);
     if stride == 1 {
         return split_turn(pts, entry, exit, one, sigma, SPLIT_DEPTH);
     }

@@ -870,3 +870,61 @@ fn a_compound_turn_of_few_vertices_is_split_as_one_curve() {
     eprintln!("split {split} of {corners}: {t} {w}");
     assert!((t - 1.0).abs() < 0.1 && (w - 1.0).abs() < 0.1, "{t} {w}");
 }
+
+#[test]
+fn a_logged_corner_that_tightens_is_fitted_within_its_noise_and_keeps_its_loss() {
+    use crate::linkage::{Chassis, Linkage};
+    use crate::mileage::{mileage_loss, Energy, LossModel};
+    use crate::synthetic::{logged, Piece};
+    use crate::weights::Weights;
+    // Three corners like Silesia's first: into a 50 m arc through a clothoid, tightening
+    // to 20 m through another, out through a third; each turns 120°. Logged a vertex a
+    // metre with 0.1 m of noise. Clothoid, arc and clothoid cannot draw it: that model
+    // missed Silesia's first corner by 4.6 m rms, and these by 1.4 m; their circles
+    // (each part of a split) miss by up to 0.25 m.
+    let (k1, k2) = (1.0 / 50.0, 1.0 / 20.0);
+    let clothoids = 30.0 * k1 / 2.0 + 15.0 * (k1 + k2) / 2.0 + 20.0 * k2 / 2.0;
+    let arcs = 2.0 * PI / 3.0 - clothoids;
+    let corner = [
+        Piece::Transition(30.0, 0.0, k1),
+        Piece::Arc(50.0, 0.5 * arcs),
+        Piece::Transition(15.0, k1, k2),
+        Piece::Arc(20.0, 0.5 * arcs),
+        Piece::Transition(20.0, k2, 0.0),
+    ];
+    let noise_m = 0.1;
+    let chassis = Chassis::new(0.6255, 1.6).unwrap();
+    let linkage = Linkage::from_tie_rod(0.6255, 0.50, 14f64.to_radians()).unwrap();
+    let energy = Energy {
+        cornering_stiffness_n_per_rad: 5695.65,
+        drag_n: 17.15,
+        mileage_mpg: 4700.0,
+    };
+    let loss = |w: &Weights| {
+        mileage_loss(&chassis, &linkage, w, &energy, LossModel::Paper)
+            .unwrap()
+            .mpg_lost
+    };
+    let mut errs = Vec::new();
+    for seed in 1..=5 {
+        let syn = logged(
+            corner_lap(3, &corner),
+            1.0,
+            noise_m,
+            &mut crate::rng::Rng::new(seed),
+        );
+        let f = fit_at(&course(syn.trace_xy.clone(), true), noise_m);
+        for s in f
+            .segments
+            .iter()
+            .filter(|s| s.kind != SegmentKind::Straight)
+        {
+            assert!(s.rms_m < 3.0 * noise_m, "seed {seed}: {s:?}");
+        }
+        let truth = Weights::from_rows(syn.true_rows.iter().copied()).unwrap();
+        let fitted = Weights::from_fit(&f).unwrap();
+        errs.push((loss(&fitted) / loss(&truth) - 1.0).abs());
+    }
+    errs.sort_by(f64::total_cmp);
+    assert!(errs[2] < 0.10, "|mileage error| by seed, sorted: {errs:?}");
+}
