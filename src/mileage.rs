@@ -173,9 +173,11 @@ pub const MIN_REPLICATES: usize = 8;
 /// standard deviation of the refits' log losses: a refit's turns are segmented afresh,
 /// so the pieces of a turn split in two move together (one tighter, the other wider), as
 /// independent draws cannot. `s` is at least what the single-arc turns' own standard
-/// errors give ([`propagated_sd`]): an arc of one to three vertices comes out too tight
-/// more often than too loose, its refits repeat that, and its analytic error (and the
-/// doubt between models, which a refit does not show) can be the larger. On synthetic
+/// errors give (each turn's slope of the log loss times its relative error, the turns
+/// taken as independent; the arcs of a split turn left out): an arc of one to three
+/// vertices comes out too tight more often than too loose, its refits repeat that, and
+/// its analytic error (and the doubt between models, which a refit does not show) can
+/// be the larger. On synthetic
 /// hand-traced laps at 0.5 m of noise the refits' spread alone held the true loss 91.8 %
 /// of the time (1 200 laps), with both 95–98 %.
 ///

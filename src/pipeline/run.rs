@@ -69,7 +69,7 @@ fn par_map<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> 
 pub const STAGE_VERSIONS: [(&str, u32); 8] = [
     ("ingest", 1),
     ("fit", 32),
-    ("weights", 4),
+    ("weights", 5),
     ("optimize", 1),
     ("mileage", 3),
     ("season", 1),

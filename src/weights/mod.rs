@@ -350,12 +350,12 @@ impl Weights {
             .windows(2)
             .map(|e| {
                 let (lo, hi) = (e[0], e[1]);
-                let length_m: f64 = self
+                // Folded from +0 (an empty `sum` of f64 is -0, which prints "-0.0").
+                let length_m = self
                     .turns
                     .iter()
                     .filter(|t| t.radius_m >= lo && t.radius_m < hi)
-                    .map(|t| t.length_m)
-                    .sum();
+                    .fold(0.0, |acc, t| acc + t.length_m);
                 Bin {
                     label: if hi.is_finite() {
                         format!("{lo}-{hi} m")
@@ -414,6 +414,16 @@ mod tests {
         assert_eq!(w.turns().len(), 2);
         assert!((w.straight_weight() - 0.6).abs() < 1e-15);
         assert_eq!(w.total_length_m(), 100.0);
+    }
+
+    #[test]
+    fn an_empty_bin_holds_plus_zero() {
+        let w = Weights::from_csv("radius_m,length_m\n10,30\n,60\n50,10\n").unwrap();
+        let bins = w.histogram(&[0.0, 5.0, 20.0, f64::INFINITY]);
+        let lengths: Vec<f64> = bins.iter().map(|b| b.length_m).collect();
+        assert_eq!(lengths, [0.0, 30.0, 10.0]);
+        assert!(bins[0].length_m.is_sign_positive() && bins[0].weight.is_sign_positive());
+        assert_eq!(format!("{:.1}", bins[0].length_m), "0.0");
     }
 
     #[test]
