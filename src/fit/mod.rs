@@ -158,7 +158,11 @@ pub struct Segment {
     pub centre: Option<[f64; 2]>,
     /// Length along the course, metres.
     pub length_m: f64,
-    /// Signed heading change over the segment, radians (positive: left).
+    /// Signed heading change over the segment, radians (positive: left): an arc's or
+    /// transition's as fitted, a straight's as the traced polyline turns between its
+    /// ends. That is near 0 on a straight drawn as such, and large where the trace turns
+    /// but no arc took it: a corner's tangent point a vertex beyond its nearest vertex
+    /// (the arc's own turn counts it again), a turn's gentle spiral ends, a missed turn.
     pub turn_rad: f64,
     /// Start, distance along the lap from its first vertex, metres, in `[0, length)`.
     pub start_m: f64,
