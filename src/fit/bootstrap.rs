@@ -21,21 +21,25 @@ pub const REPLICATES: usize = 32;
 
 /// `replicates` refits of `course` with `options`, each with Gaussian noise of `noise_m`
 /// added to each coordinate of every vertex. Replicate `r` draws its noise from
-/// `Rng::new(seed + r)`, so the result does not depend on the thread count. The refits'
-/// own standard errors are the analytic ones.
+/// `Rng::new(seed + r)`, vertex by vertex from vertex `start` on round the lap, so the
+/// result depends neither on the thread count nor on which vertex a closed lap's trace
+/// starts at. The refits' own standard errors are the analytic ones.
 pub fn refits(
     course: &Course,
     options: &FitOptions,
     noise_m: f64,
     replicates: usize,
     seed: u64,
+    start: usize,
 ) -> Vec<FittedCourse> {
+    let n = course.points.len();
     (0..replicates as u64)
         .into_par_iter()
         .map(|r| {
             let mut rng = Rng::new(seed.wrapping_add(r));
             let mut again = course.clone();
-            for p in &mut again.points {
+            for k in 0..n {
+                let p = &mut again.points[(start + k) % n];
                 p[0] += noise_m * rng.normal();
                 p[1] += noise_m * rng.normal();
             }

@@ -199,17 +199,29 @@ struct Work {
     closed: bool,
 }
 
+/// The vertex a closed lap's fit starts from, whichever vertex the trace starts at: the
+/// one after its longest edge (0 for an open course).
+fn lap_start(course: &Course) -> usize {
+    let p = &course.points;
+    let n = p.len();
+    if !course.closed {
+        return 0;
+    }
+    let (i, _) = (0..n)
+        .map(|i| (i, dist(p[i], p[(i + 1) % n])))
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .expect("a course has points");
+    (i + 1) % n
+}
+
 impl Work {
     fn new(course: &Course) -> Self {
         let p = &course.points;
         let n = p.len();
         let (pts, offset_m) = if course.closed {
             // Cut in the middle of the longest edge: it lies on a straight.
-            let (i, _) = (0..n)
-                .map(|i| (i, dist(p[i], p[(i + 1) % n])))
-                .max_by(|a, b| a.1.total_cmp(&b.1))
-                .expect("a course has points");
-            let j = (i + 1) % n;
+            let j = lap_start(course);
+            let i = (j + n - 1) % n;
             let mid = [0.5 * (p[i][0] + p[j][0]), 0.5 * (p[i][1] + p[j][1])];
             let along: f64 = (0..i).map(|k| dist(p[k], p[k + 1])).sum::<f64>() + dist(p[i], mid);
             let mut v = vec![mid];
@@ -496,18 +508,22 @@ pub const REFIT_NOISE_MAX_RATIO: f64 = 3.0;
 /// the noise a dense trace shows ([`bootstrap`]): the analytic error holds
 /// the segmentation fixed, and which vertices an arc gets, and whether its turn splits,
 /// hang on a vertex or two. The refits are kept in [`FittedCourse::replicates`] (the mileage interval
-/// reads their losses). The replicates' noise is seeded from the course, so a fit is
-/// reproducible. A trace of more than [`BOOTSTRAP_MAX_VERTICES`] keeps the analytic
+/// reads their losses). The replicates' noise is seeded from the course and drawn
+/// round the lap from the vertex its fit starts at, so a fit is reproducible, and a
+/// closed lap traced from another vertex gets the same one, intervals included. A trace of more than [`BOOTSTRAP_MAX_VERTICES`] keeps the analytic
 /// error and has no refits.
 pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
     let (mut fitted, measured_noise_m) = fit_measured(course, options);
     if course.points.len() > BOOTSTRAP_MAX_VERTICES || options.bootstrap_replicates < 2 {
         return fitted;
     }
-    let seed = course
-        .points
-        .iter()
-        .fold(course.points.len() as u64, |h, p| {
+    // The seed, and each vertex's noise, in the order of the lap from its fit's own
+    // start: the same closed lap traced from another vertex gets the same refits.
+    let start = lap_start(course);
+    let n = course.points.len();
+    let seed = (0..n)
+        .map(|k| course.points[(start + k) % n])
+        .fold(n as u64, |h, p| {
             (h.rotate_left(5) ^ p[0].to_bits() ^ p[1].to_bits().rotate_left(32))
                 .wrapping_mul(0x100_0000_01B3)
         });
@@ -515,7 +531,14 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
         Some(sigma) => fitted.noise_m.min(REFIT_NOISE_MAX_RATIO * sigma),
         None => fitted.noise_m,
     };
-    let refits = bootstrap::refits(course, options, noise_m, options.bootstrap_replicates, seed);
+    let refits = bootstrap::refits(
+        course,
+        options,
+        noise_m,
+        options.bootstrap_replicates,
+        seed,
+        start,
+    );
     let sd = bootstrap::radius_sd(&fitted, &refits);
     for (seg, sd) in fitted.segments.iter_mut().zip(sd) {
         if let Some(sd) = sd {

@@ -265,7 +265,7 @@ fn the_bootstrap_spread_matches_the_analytic_error_where_the_segmentation_is_sta
         let syn = trace(pieces.clone(), 0.5, &mut crate::rng::Rng::new(seed));
         let c = course(syn.trace_xy, true);
         let once = fit_once(&c, &options);
-        let refits = bootstrap::refits(&c, &options, once.noise_m, 64, seed);
+        let refits = bootstrap::refits(&c, &options, once.noise_m, 64, seed, 0);
         let sd = bootstrap::radius_sd(&once, &refits);
         for (s, sd) in once.segments.iter().zip(sd) {
             if let (Some(se), Some(sd)) = (s.radius_se_m, sd) {
@@ -315,6 +315,54 @@ fn a_fit_is_reproducible_and_its_errors_never_fall_below_the_analytic_ones() {
     }
     eprintln!("{raised} of {arcs} standard errors raised");
     assert!(arcs >= 5 && raised >= 1);
+}
+
+#[test]
+fn a_lap_traced_from_another_vertex_gets_the_same_fit_and_refits() {
+    use crate::synthetic::{random_pieces, trace};
+    let mut rng = crate::rng::Rng::new(22);
+    let syn = trace(random_pieces(&mut rng), 1.0, &mut rng);
+    let a = fit(&course(syn.trace_xy.clone(), true), &FitOptions::default());
+    // Each fit's arcs by radius: radius, start (moved by `shift` round the lap).
+    let arcs = |f: &FittedCourse, shift: f64| -> Vec<(f64, f64)> {
+        let mut v: Vec<_> = f
+            .segments
+            .iter()
+            .filter(|s| s.kind == SegmentKind::Arc)
+            .map(|s| {
+                (
+                    s.radius_m.unwrap(),
+                    (s.start_m + shift).rem_euclid(f.length_m),
+                )
+            })
+            .collect();
+        v.sort_by(|x, y| x.0.total_cmp(&y.0));
+        v
+    };
+    let n = syn.trace_xy.len();
+    for k in [1, n / 3, n / 2] {
+        let mut pts = syn.trace_xy.clone();
+        pts.rotate_left(k);
+        let b = fit(&course(pts, true), &FitOptions::default());
+        // The rotated lap's distances start k vertices on.
+        let shift = crate::course::polyline_length(&syn.trace_xy[..=k], false);
+        let (aa, bb) = (arcs(&a, 0.0), arcs(&b, shift));
+        assert_eq!(aa.len(), bb.len(), "rotated by {k}");
+        for (x, y) in aa.iter().zip(&bb) {
+            let gap = (x.1 - y.1).abs();
+            assert!(
+                (x.0 - y.0).abs() < 1e-9 && gap.min(a.length_m - gap) < 1e-6,
+                "rotated by {k}: {x:?} against {y:?}"
+            );
+        }
+        // The same refits: each one's arcs, whatever vertex its noise began at.
+        assert_eq!(a.replicates.len(), b.replicates.len());
+        for (ra, rb) in a.replicates.iter().zip(&b.replicates) {
+            let radii =
+                |f: &FittedCourse| arcs(f, 0.0).into_iter().map(|x| x.0).collect::<Vec<_>>();
+            assert_eq!(radii(ra), radii(rb), "rotated by {k}");
+        }
+    }
 }
 
 #[test]
