@@ -349,22 +349,11 @@ mod tests {
         );
     }
 
-    fn psu() -> (Chassis, Linkage, Energy) {
-        let ch = Chassis::new(0.6255, 1.6).unwrap();
-        let l = Linkage::from_tie_rod(0.6255, 0.5, 14f64.to_radians()).unwrap();
-        let e = Energy {
-            cornering_stiffness_n_per_rad: 5695.65,
-            drag_n: 17.15,
-            mileage_mpg: 4700.0,
-        };
-        (ch, l, e)
-    }
-
     #[test]
     fn refits_that_agree_on_the_loss_give_a_narrow_interval_where_draws_cannot() {
         // One 90° turn traced as two pieces whose split is uncertain (large SEs), and
         // refits that split it elsewhere but always drive the same two radii' worth.
-        let (ch, l, e) = psu();
+        let (ch, l, e) = crate::synthetic::benchmark_car();
         let rows = [(Some(20.0), 15.0), (Some(20.0), 16.4), (None, 900.0)];
         let fitted = Weights::from_rows(rows)
             .unwrap()
@@ -392,7 +381,7 @@ mod tests {
 
     #[test]
     fn the_refit_interval_is_the_loss_times_the_spread_of_the_refits_log_losses() {
-        let (ch, l, e) = psu();
+        let (ch, l, e) = crate::synthetic::benchmark_car();
         let at = |r: f64| Weights::from_rows([(Some(r), 40.0), (None, 960.0)]).unwrap();
         let refits: Vec<Weights> = [18.0, 20.0, 22.0, 25.0, 30.0, 19.0, 21.0, 24.0]
             .iter()

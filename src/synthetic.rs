@@ -515,8 +515,10 @@ pub fn accuracy(courses: usize, noise_m: f64, seed: u64) -> Accuracy {
     accuracy_of(courses, noise_m, seed, Tracing::Hand)
 }
 
-/// [`accuracy`] for courses traced as `tracing` says. The fit is told the noise.
-pub fn accuracy_of(courses: usize, noise_m: f64, seed: u64, tracing: Tracing) -> Accuracy {
+/// The car the accuracy figures score mileage with: the Penn State 2010 car of the
+/// paper (track 0.6255 m, wheelbase 1.6 m, its tire's cornering stiffness, drag and
+/// mileage) on a linkage of a 0.50 m tie rod and a 14° Ackermann angle.
+pub fn benchmark_car() -> (Chassis, Linkage, Energy) {
     let chassis = Chassis::new(0.6255, 1.6).expect("valid chassis");
     let linkage = Linkage::from_tie_rod(0.6255, 0.50, 14f64.to_radians()).expect("valid linkage");
     let energy = Energy {
@@ -524,6 +526,12 @@ pub fn accuracy_of(courses: usize, noise_m: f64, seed: u64, tracing: Tracing) ->
         drag_n: 17.15,
         mileage_mpg: 4700.0,
     };
+    (chassis, linkage, energy)
+}
+
+/// [`accuracy`] for courses traced as `tracing` says. The fit is told the noise.
+pub fn accuracy_of(courses: usize, noise_m: f64, seed: u64, tracing: Tracing) -> Accuracy {
+    let (chassis, linkage, energy) = benchmark_car();
     let mut rng = Rng::new(seed ^ noise_m.to_bits());
     let (mut errs, mut common_ours, mut common_oracle) = (Vec::new(), Vec::new(), Vec::new());
     let (mut arcs_total, mut found, mut phantoms, mut covered) = (0usize, 0usize, 0usize, 0usize);

@@ -921,8 +921,7 @@ fn a_compound_turn_of_few_vertices_is_split_as_one_curve() {
 
 #[test]
 fn a_logged_corner_that_tightens_is_fitted_within_its_noise_and_keeps_its_loss() {
-    use crate::linkage::{Chassis, Linkage};
-    use crate::mileage::{mileage_loss, Energy, LossModel};
+    use crate::mileage::{mileage_loss, LossModel};
     use crate::synthetic::{logged, Piece};
     use crate::weights::Weights;
     // Three corners like Silesia's first: into a 50 m arc through a clothoid, tightening
@@ -941,13 +940,7 @@ fn a_logged_corner_that_tightens_is_fitted_within_its_noise_and_keeps_its_loss()
         Piece::Transition(20.0, k2, 0.0),
     ];
     let noise_m = 0.1;
-    let chassis = Chassis::new(0.6255, 1.6).unwrap();
-    let linkage = Linkage::from_tie_rod(0.6255, 0.50, 14f64.to_radians()).unwrap();
-    let energy = Energy {
-        cornering_stiffness_n_per_rad: 5695.65,
-        drag_n: 17.15,
-        mileage_mpg: 4700.0,
-    };
+    let (chassis, linkage, energy) = crate::synthetic::benchmark_car();
     let loss = |w: &Weights| {
         mileage_loss(&chassis, &linkage, w, &energy, LossModel::Paper)
             .unwrap()
