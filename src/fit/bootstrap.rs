@@ -32,14 +32,13 @@ pub fn refits(
     seed: u64,
     start: usize,
 ) -> Vec<FittedCourse> {
-    let n = course.points.len();
     (0..replicates as u64)
         .into_par_iter()
         .map(|r| {
             let mut rng = Rng::new(seed.wrapping_add(r));
             let mut again = course.clone();
-            for k in 0..n {
-                let p = &mut again.points[(start + k) % n];
+            let (before, from) = again.points.split_at_mut(start);
+            for p in from.iter_mut().chain(before) {
                 p[0] += noise_m * rng.normal();
                 p[1] += noise_m * rng.normal();
             }

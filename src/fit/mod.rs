@@ -520,10 +520,11 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
     // The seed, and each vertex's noise, in the order of the lap from its fit's own
     // start: the same closed lap traced from another vertex gets the same refits.
     let start = lap_start(course);
-    let n = course.points.len();
-    let seed = (0..n)
-        .map(|k| course.points[(start + k) % n])
-        .fold(n as u64, |h, p| {
+    let (before, from) = course.points.split_at(start);
+    let seed = from
+        .iter()
+        .chain(before)
+        .fold(course.points.len() as u64, |h, p| {
             (h.rotate_left(5) ^ p[0].to_bits() ^ p[1].to_bits().rotate_left(32))
                 .wrapping_mul(0x100_0000_01B3)
         });
@@ -886,6 +887,8 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
             && transition_fit.as_ref().is_some_and(|(t, rss)| {
                 within_noise(*rss, sigma, t.n_points.saturating_sub(2).max(1))
             });
+        // Transitions that passed reach the split only where they missed, or on a turn of
+        // at most SPLIT_POINTS points, which either count searches whole.
         let split_points = if transition_fit.is_some() {
             MISFIT_SPLIT_POINTS
         } else {
