@@ -749,8 +749,18 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         let taubin_start = taubin(&pts).filter(|g| g.1.is_finite() && g.1 < 1e5);
         let path = || path_guess(&pts, run, &w, &keep);
         let guess = taubin_start.unwrap_or_else(path);
-        let mut circle = fit_circle(&pts, &tangents, guess)
-            .or_else(|| taubin_start.and_then(|_| fit_circle(&pts, &tangents, path())))
+        // Of the fits from both starts, the closer to the points: four vertices of a 15 m
+        // corner turning 60°, zigzagging by the noise, gave Taubin's circle 3 m, and the
+        // fit from there stayed a 3.2 m circle 1.9 m rms off them (at 0.5 m of noise),
+        // which turned the lap the wrong way by 66°; the fit from the path found 12.7 m.
+        let inside = |c: &circle::Circle| inside_its_lines(c, &tangents);
+        let from_guess = fit_circle(&pts, &tangents, guess).filter(inside);
+        let from_path =
+            taubin_start.and_then(|_| fit_circle(&pts, &tangents, path()).filter(inside));
+        let mut circle = [from_guess, from_path]
+            .into_iter()
+            .flatten()
+            .min_by(|a, b| a.rms_m.total_cmp(&b.rms_m))
             .or_else(|| {
                 // Vertices too close together to show the turn's curvature under the
                 // noise (a 12 m corner drawn as three vertices in 3 m, at 1 m of noise,
@@ -1753,6 +1763,16 @@ fn split_turn(
         }
     }
     (Some(parts), 0.0)
+}
+
+/// Whether a circle's centre lies on the turn's side of each line it is held tangent to
+/// (the side its normal points to). A fit that converged beyond a line, to a circle
+/// that would turn the other way, is no fit of the turn: over 300 synthetic laps at
+/// 2 m of noise, keeping such fits raised the median mileage error from 11.9 % to 12.3 %.
+fn inside_its_lines(c: &circle::Circle, lines: &[Line]) -> bool {
+    lines
+        .iter()
+        .all(|l| l.n[0] * c.centre[0] + l.n[1] * c.centre[1] - l.d > 0.0)
 }
 
 /// An arc squeezed to almost nothing by its neighbours (under a metre, or turning less

@@ -969,3 +969,37 @@ fn a_logged_corner_that_tightens_is_fitted_within_its_noise_and_keeps_its_loss()
     errs.sort_by(f64::total_cmp);
     assert!(errs[2] < 0.10, "|mileage error| by seed, sorted: {errs:?}");
 }
+
+#[test]
+fn a_corner_whose_vertices_zigzag_is_fitted_turning_its_own_way() {
+    // Six vertices of a 14.8 m corner turning 60° left, traced at 0.5 m of noise (a
+    // synthetic lap's: seed 7, course 250), between long straights. Taubin's circle
+    // through its zigzagging vertices is 3 m, and the fit from there stayed a 3.2 m
+    // circle 1.9 m rms off them that turned 66° the other way.
+    let pts = vec![
+        [-108.77, 341.65],
+        [-358.32, 329.03],
+        [-365.45, 327.15],
+        [-367.88, 326.33],
+        [-370.88, 325.19],
+        [-564.79, 119.89],
+        [-570.45, 114.89],
+        [-574.51, 111.18],
+        [-574.82, 106.98],
+        [-574.44, 105.25],
+        [-574.89, 101.00],
+        [-514.43, -91.39],
+    ];
+    let c = course(pts, false);
+    let f = fit_at(&c, 0.5);
+    let (arc, off_m) = arc_nearest(&c, &f, [-574.0, 108.0]).expect("an arc");
+    let r = arc.radius_m.expect("arcs have a radius");
+    assert!(off_m < 10.0, "the arc lies {off_m:.1} m from the corner");
+    assert!(arc.direction == Direction::Left, "{arc:?}");
+    assert!(
+        (40.0..80.0).contains(&arc.turn_rad.to_degrees()),
+        "turns {:.1}°",
+        arc.turn_rad.to_degrees()
+    );
+    assert!((10.0..20.0).contains(&r), "radius {r:.2} m for 14.8 m");
+}
