@@ -192,6 +192,17 @@ pub fn taubin(points: &[[f64; 2]]) -> Option<([f64; 2], f64)> {
     (r.is_finite() && det.abs() > 0.0).then_some(([cx + mx, cy + my], r))
 }
 
+/// What [`geometric`] minimises for a circle of `centre` and `radius_m`: the squared
+/// distances of the points from it, and each line's weighted squared gap to it.
+pub fn misfit(points: &[[f64; 2]], lines: &[Line], centre: [f64; 2], radius_m: f64) -> f64 {
+    let gap = |l: &Line| l.n[0] * centre[0] + l.n[1] * centre[1] - l.d - radius_m;
+    points
+        .iter()
+        .map(|q| (dist(*q, centre) - radius_m).powi(2))
+        .chain(lines.iter().map(|l| l.weight * gap(l).powi(2)))
+        .sum()
+}
+
 /// Geometric fit from `start`, optionally tangent to `lines` (each weighted as a point
 /// residual of the same noise). `None` if it does not converge to a finite circle.
 pub fn geometric(points: &[[f64; 2]], lines: &[Line], start: ([f64; 2], f64)) -> Option<Circle> {
@@ -201,17 +212,7 @@ pub fn geometric(points: &[[f64; 2]], lines: &[Line], start: ([f64; 2], f64)) ->
     }
     let mut p = [start.0[0], start.0[1], start.1];
     let mut lambda = 1e-3;
-    let cost = |p: &[f64; 3]| -> f64 {
-        points
-            .iter()
-            .map(|q| (dist(*q, [p[0], p[1]]) - p[2]).powi(2))
-            .chain(
-                lines
-                    .iter()
-                    .map(|l| l.weight * (l.n[0] * p[0] + l.n[1] * p[1] - l.d - p[2]).powi(2)),
-            )
-            .sum()
-    };
+    let cost = |p: &[f64; 3]| misfit(points, lines, [p[0], p[1]], p[2]);
     let mut c0 = cost(&p);
     let mut jtj = [[0.0; 3]; 3];
     for _ in 0..100 {

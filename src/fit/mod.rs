@@ -754,22 +754,29 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         // fit from there stayed a 3.2 m circle 1.9 m rms off them (at 0.5 m of noise),
         // which turned the lap the wrong way by 66°; the fit from the path found 12.7 m.
         let inside = |c: &circle::Circle| inside_its_lines(c, &tangents);
-        let from_guess = fit_circle(&pts, &tangents, guess).filter(inside);
-        let from_path =
-            taubin_start.and_then(|_| fit_circle(&pts, &tangents, path()).filter(inside));
-        let mut circle = [from_guess, from_path]
-            .into_iter()
-            .flatten()
-            .min_by(|a, b| a.rms_m.total_cmp(&b.rms_m))
-            .or_else(|| {
-                // Vertices too close together to show the turn's curvature under the
-                // noise (a 12 m corner drawn as three vertices in 3 m, at 1 m of noise,
-                // fits a circle under a metre): the circle tangent to both lines through
-                // their centroid.
-                let c = circle::centroid(&pts);
-                let [en, ex] = tangents[..] else { return None };
-                fit_circle(&[c], &tangents, circle::tangent_through(&en, &ex, c)?)
-            });
+        let through_centroid = || match tangents[..] {
+            [en, ex] => circle::tangent_through(&en, &ex, circle::centroid(&pts)),
+            _ => None,
+        };
+        let cost = |c: &circle::Circle| circle::misfit(&pts, &tangents, c.centre, c.radius_m);
+        let mut circle = [
+            Some(guess),
+            taubin_start.map(|_| path()),
+            through_centroid(),
+        ]
+        .into_iter()
+        .flatten()
+        .filter_map(|start| fit_circle(&pts, &tangents, start).filter(inside))
+        .min_by(|a, b| cost(a).total_cmp(&cost(b)))
+        .or_else(|| {
+            // Vertices too close together to show the turn's curvature under the
+            // noise (a 12 m corner drawn as three vertices in 3 m, at 1 m of noise,
+            // fits a circle under a metre): the circle tangent to both lines through
+            // their centroid.
+            let c = circle::centroid(&pts);
+            let [en, ex] = tangents[..] else { return None };
+            fit_circle(&[c], &tangents, circle::tangent_through(&en, &ex, c)?)
+        });
         // Drop edge vertices that belong to the straights: every vertex at either end
         // that sits more than 2.5σ off the circle, then refit, until none is left (a
         // dense trace drops many at once, so this stays linear).
@@ -1079,6 +1086,13 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         // Unwrap to the turn's own heading change (hairpins pass 180°).
         while (sweep - a.run.turn).abs() > PI {
             sweep += 2.0 * PI * (a.run.turn - sweep).signum();
+        }
+        // The trace's points at the arc's ends, seen from the centre of a circle much
+        // smaller than their scatter, can sweep the wrong way (a 3.6 m circle in a 12 m
+        // corner drawn by five vertices at 1 m of noise swept −109° of a 63° turn): an arc
+        // turns its run's way, by its length over its radius.
+        if sweep * a.run.sign <= 0.0 {
+            sweep = a.run.sign * (a.s_out - a.s_in) / c.radius_m;
         }
         // The noise to scale the covariance by: the arc's own scatter or the lap's pooled
         // noise, whichever is larger. An arc that fits worse than the lap (a transition

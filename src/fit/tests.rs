@@ -1003,3 +1003,34 @@ fn a_corner_whose_vertices_zigzag_is_fitted_turning_its_own_way() {
     );
     assert!((10.0..20.0).contains(&r), "radius {r:.2} m for 14.8 m");
 }
+
+#[test]
+fn an_arc_in_a_corner_whose_vertices_scatter_turns_its_own_way() {
+    // Five vertices of a 12.3 m corner turning 63° left, traced at 1 m of noise (a
+    // synthetic lap's: seed 11, course 65). The fit is a 3.6 m circle; the trace's
+    // points at its ends, seen from its centre, swept the other way (−88°).
+    let pts = vec![
+        [133.76, 623.22],
+        [0.74, 755.45],
+        [-71.39, 825.88],
+        [-73.23, 826.38],
+        [-78.49, 825.46],
+        [-78.86, 828.85],
+        [-80.89, 828.72],
+        [-252.48, 772.02],
+        [-290.73, 759.67],
+    ];
+    let c = course(pts, false);
+    let f = fit_at(&c, 1.0);
+    let (arc, off_m) = arc_nearest(&c, &f, [-77.0, 827.0]).expect("an arc");
+    assert!(off_m < 10.0, "the arc lies {off_m:.1} m from the corner");
+    assert!(arc.direction == Direction::Left, "{arc:?}");
+    let turn_deg = arc.turn_rad.to_degrees();
+    assert!((30.0..90.0).contains(&turn_deg), "turns {turn_deg:.1}°");
+    let r = arc.radius_m.expect("arcs have a radius");
+    let by_length_deg = (arc.length_m / r).to_degrees();
+    assert!(
+        (turn_deg - by_length_deg).abs() < 1.0,
+        "{turn_deg:.1}° over {by_length_deg:.1}°"
+    );
+}
