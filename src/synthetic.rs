@@ -51,6 +51,8 @@ pub struct SyntheticCourse {
     pub trace_xy: Vec<[f64; 2]>,
     /// For each traced vertex, the piece it was sampled on.
     pub trace_piece: Vec<usize>,
+    /// The traced vertices before their noise, metres.
+    pub trace_true: Vec<[f64; 2]>,
     /// The traced vertices as (lon, lat).
     pub lonlat: Vec<(f64, f64)>,
     /// The generator's projection.
@@ -292,16 +294,17 @@ fn truth(pieces: &[Piece], samples: &[Sample]) -> (Vec<TrueArc>, Vec<(Option<f64
 pub fn trace(pieces: Vec<Piece>, noise_m: f64, rng: &mut Rng) -> SyntheticCourse {
     let samples = integrate(&pieces);
     let mut trace_xy = Vec::new();
-    let mut trace_piece = Vec::new();
+    // The sample each vertex was traced from.
+    let mut traced = Vec::new();
     let mut last_s = 0usize;
     let mut target_dh = rng.range(6.0, 18.0).to_radians();
     let mut target_ds = rng.range(30.0, 300.0);
-    let push = |i: usize, xy: &mut Vec<[f64; 2]>, pc: &mut Vec<usize>, rng: &mut Rng| {
+    let push = |i: usize, xy: &mut Vec<[f64; 2]>, from: &mut Vec<usize>, rng: &mut Rng| {
         let p = samples[i].p;
         xy.push([p[0] + noise_m * rng.normal(), p[1] + noise_m * rng.normal()]);
-        pc.push(samples[i].piece);
+        from.push(i);
     };
-    push(0, &mut trace_xy, &mut trace_piece, rng);
+    push(0, &mut trace_xy, &mut traced, rng);
     for i in 1..samples.len() - 1 {
         let curved = samples[i].curvature != 0.0;
         let dh = (samples[i].heading - samples[last_s].heading).abs();
@@ -311,7 +314,7 @@ pub fn trace(pieces: Vec<Piece>, noise_m: f64, rng: &mut Rng) -> SyntheticCourse
             || (!curved && ds >= target_ds)
             || (boundary && ds > 5.0 && rng.uniform() < 0.5)
         {
-            push(i, &mut trace_xy, &mut trace_piece, rng);
+            push(i, &mut trace_xy, &mut traced, rng);
             last_s = i;
             target_dh = rng.range(6.0, 18.0).to_radians();
             target_ds = rng.range(30.0, 300.0);
@@ -326,11 +329,14 @@ pub fn trace(pieces: Vec<Piece>, noise_m: f64, rng: &mut Rng) -> SyntheticCourse
         .collect();
     lonlat.push(lonlat[0]);
     let (arcs, true_rows) = truth(&pieces, &samples);
+    let trace_true = traced.iter().map(|&i| samples[i].p).collect();
+    let trace_piece = traced.iter().map(|&i| samples[i].piece).collect();
     SyntheticCourse {
         pieces,
         arcs,
         trace_xy,
         trace_piece,
+        trace_true,
         lonlat,
         projection,
         true_rows,
@@ -386,6 +392,7 @@ pub fn logged(pieces: Vec<Piece>, spacing_m: f64, noise_m: f64, rng: &mut Rng) -
     let (arcs, true_rows) = truth(&pieces, &samples);
     SyntheticCourse {
         trace_piece: picked.iter().map(|s| s.piece).collect(),
+        trace_true: picked.iter().map(|s| s.p).collect(),
         pieces,
         arcs,
         trace_xy,
@@ -432,6 +439,12 @@ pub struct Accuracy {
     pub arcs: usize,
     /// Share of them found.
     pub recall: f64,
+    /// Of the true arcs turning at least 30°, the halves of compound turns whose second
+    /// radius the trace does not show ([`second_radius_evidence`] under
+    /// [`RESOLVE_CHI2`]).
+    pub unresolved: usize,
+    /// Share of the other arcs found.
+    pub recall_resolved: f64,
     /// Fitted arcs with no true curve within 20 m of their middle.
     pub phantoms: usize,
     /// Median and 90th percentile of |radius error| / radius, ours.
@@ -458,6 +471,57 @@ fn quantile(v: &mut [f64], q: f64) -> f64 {
     }
     v.sort_by(f64::total_cmp);
     v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+/// The 95 % point of χ² with three degrees of freedom. A compound turn's half whose
+/// [`second_radius_evidence`] falls short of it is one the trace cannot resolve: the
+/// test of a second radius (three more parameters), even told which vertices lie on
+/// each half, would see it at most 64 % of the time at the 5 % level, and at most 11 %
+/// at the fit's own threshold for a split (χ² of 18.47).
+pub const RESOLVE_CHI2: f64 = 7.81;
+
+/// How plainly a trace shows that true arc `piece` and its neighbour `other`, turning
+/// the same way, have two radii: the squared distances of the two arcs' traced vertices,
+/// before their noise, from the one circle that fits them best, in noise variances. It
+/// is the non-centrality of the test of a second radius told where it begins (a noisy
+/// trace's gain from the second radius is about this plus three). It leaves out the
+/// straights beside the turn, which hold one circle tangent to them, so it can only
+/// understate what the whole trace shows. Three vertices or fewer lie on one circle:
+/// they show nothing.
+pub fn second_radius_evidence(
+    c: &SyntheticCourse,
+    piece: usize,
+    other: usize,
+    noise_m: f64,
+) -> f64 {
+    let pts: Vec<[f64; 2]> = c
+        .trace_true
+        .iter()
+        .zip(&c.trace_piece)
+        .filter(|(_, &p)| p == piece || p == other)
+        .map(|(q, _)| *q)
+        .collect();
+    if pts.len() < 4 {
+        return 0.0;
+    }
+    circle::taubin(&pts)
+        .and_then(|start| circle::geometric(&pts, &[], start))
+        .map_or(0.0, |one| {
+            circle::misfit(&pts, &[], one.centre, one.radius_m) / (noise_m * noise_m)
+        })
+}
+
+/// Whether true arc `piece` is half of a compound turn whose second radius the trace
+/// does not show.
+fn unresolved_half(c: &SyntheticCourse, piece: usize, noise_m: f64) -> bool {
+    let Piece::Arc(_, turn) = c.pieces[piece] else {
+        return false;
+    };
+    [piece.checked_sub(1), Some(piece + 1)]
+        .into_iter()
+        .flatten()
+        .filter(|&o| matches!(c.pieces.get(o), Some(Piece::Arc(_, t)) if t * turn > 0.0))
+        .any(|o| second_radius_evidence(c, piece, o, noise_m) < RESOLVE_CHI2)
 }
 
 /// The oracle's circle for piece `piece`: a geometric fit to the traced vertices sampled
@@ -535,6 +599,7 @@ pub fn accuracy_of(courses: usize, noise_m: f64, seed: u64, tracing: Tracing) ->
     let mut rng = Rng::new(seed ^ noise_m.to_bits());
     let (mut errs, mut common_ours, mut common_oracle) = (Vec::new(), Vec::new(), Vec::new());
     let (mut arcs_total, mut found, mut phantoms, mut covered) = (0usize, 0usize, 0usize, 0usize);
+    let (mut unresolved, mut unresolved_found) = (0usize, 0usize);
     let (mut mileage_errs, mut interval_hits, mut widths) = (Vec::new(), 0usize, Vec::new());
     let mut oracle_mileage_errs = Vec::new();
     for k in 0..courses {
@@ -576,6 +641,8 @@ pub fn accuracy_of(courses: usize, noise_m: f64, seed: u64, tracing: Tracing) ->
             .filter(|a| a.turn_rad.abs() >= 30f64.to_radians())
         {
             arcs_total += 1;
+            let resolved = !unresolved_half(&syn, arc.piece, noise_m);
+            unresolved += usize::from(!resolved);
             let tol = 0.35 * arc.radius_m * arc.turn_rad.abs() + 10.0;
             let best = fitted_arcs
                 .iter()
@@ -592,6 +659,7 @@ pub fn accuracy_of(courses: usize, noise_m: f64, seed: u64, tracing: Tracing) ->
             let Some((j, (i, _))) = best else { continue };
             used[j] = true;
             found += 1;
+            unresolved_found += usize::from(!resolved);
             let s = &fitted.segments[*i];
             let r = s.radius_m.expect("arcs have a radius");
             let err = (r - arc.radius_m).abs() / arc.radius_m;
@@ -653,6 +721,9 @@ pub fn accuracy_of(courses: usize, noise_m: f64, seed: u64, tracing: Tracing) ->
         courses,
         arcs: arcs_total,
         recall: found as f64 / arcs_total.max(1) as f64,
+        unresolved,
+        recall_resolved: (found - unresolved_found) as f64
+            / (arcs_total - unresolved).max(1) as f64,
         phantoms,
         radius_err: (quantile(&mut errs.clone(), 0.5), quantile(&mut errs, 0.9)),
         radius_err_common: (
@@ -685,6 +756,34 @@ mod tests {
             assert!(end.p[0].hypot(end.p[1]) < 1e-6 * 1e4, "{:?}", end.p);
             assert!((end.heading - 2.0 * PI).abs() < 1e-9);
         }
+    }
+
+    #[test]
+    fn a_compounds_second_radius_shows_by_how_far_its_vertices_lie_off_one_circle() {
+        let lap = |r1: f64, r2: f64| {
+            let pieces = vec![
+                Piece::Straight(200.0),
+                Piece::Arc(r1, 90f64.to_radians()),
+                Piece::Arc(r2, 90f64.to_radians()),
+                Piece::Straight(200.0),
+            ];
+            trace(pieces, 0.5, &mut Rng::new(1))
+        };
+        // 100 m then 250 m: the vertices of the two arcs lie metres off any one circle.
+        let plain = lap(100.0, 250.0);
+        let e = second_radius_evidence(&plain, 1, 2, 0.5);
+        assert!(e > 100.0 * RESOLVE_CHI2, "{e}");
+        assert!(!unresolved_half(&plain, 1, 0.5) && !unresolved_half(&plain, 2, 0.5));
+        // Twice the noise hides four times less of it.
+        let e2 = second_radius_evidence(&plain, 1, 2, 1.0);
+        assert!((e2 * 4.0 / e - 1.0).abs() < 1e-9, "{e2} against {e}");
+        // 40 m then 44 m: within centimetres of one circle.
+        let hidden = lap(40.0, 44.0);
+        let e = second_radius_evidence(&hidden, 1, 2, 0.5);
+        assert!(e < RESOLVE_CHI2, "{e}");
+        assert!(unresolved_half(&hidden, 1, 0.5) && unresolved_half(&hidden, 2, 0.5));
+        // A straight's neighbour is no compound.
+        assert!(!unresolved_half(&hidden, 0, 0.5));
     }
 
     #[test]
