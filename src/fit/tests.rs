@@ -1034,3 +1034,31 @@ fn an_arc_in_a_corner_whose_vertices_scatter_turns_its_own_way() {
         "{turn_deg:.1}° over {by_length_deg:.1}°"
     );
 }
+
+#[test]
+fn a_straight_drawn_as_one_edge_inside_a_run_splits_it() {
+    // From a synthetic hand trace at 1 m of noise (seed 7, course 120): a 107 m and
+    // 250 m compound left turn, a 123 m straight drawn as one 125 m edge, and a 190 m
+    // left turn. The vertices at the long edge's ends turn 9.3° and 4.8°, which noise
+    // of 1 m on its 45 m neighbours cannot tell from a turn on its own, and the run
+    // spanned all three arcs; across an arc of their neighbours' curvature the two would
+    // turn 37°.
+    let theta_deg = [
+        0.0, 2.02, 4.19, 25.33, 13.43, 7.98, 18.13, 11.03, 14.39, 11.46, 10.09, 8.20, 12.00, 6.75,
+        9.33, 4.78, 11.89, 15.06, 16.08, 11.80, 9.13, 4.62, 0.0,
+    ];
+    let edges = [
+        154.8, 49.7, 20.9, 27.8, 26.7, 26.3, 24.4, 48.8, 54.7, 45.4, 50.2, 33.5, 46.0, 45.2, 125.0,
+        43.9, 37.0, 56.6, 35.5, 60.1, 14.6, 163.1,
+    ];
+    let theta: Vec<f64> = theta_deg.iter().map(|t: &f64| t.to_radians()).collect();
+    let runs = find_runs(
+        &theta,
+        &|i| edges[i],
+        1.0,
+        MAX_BEND_RADIUS_M,
+        &FitOptions::default(),
+    );
+    let before = runs.iter().position(|r| r.last == 14);
+    assert!(before.is_some_and(|k| runs[k + 1].first == 15), "{runs:?}");
+}
