@@ -516,6 +516,19 @@ fn a_vertex_that_turns_like_a_straight_is_no_bridge_between_two_turns() {
     }
 }
 
+/// The runs `find_runs` finds in a trace's vertex turns (degrees) and edges (metres) at
+/// `sigma_m` of noise.
+fn runs_of_trace(theta_deg: &[f64], edges: &[f64], sigma_m: f64) -> Vec<Run> {
+    let theta: Vec<f64> = theta_deg.iter().map(|t| t.to_radians()).collect();
+    find_runs(
+        &theta,
+        &|i| edges[i],
+        sigma_m,
+        MAX_BEND_RADIUS_M,
+        &FitOptions::default(),
+    )
+}
+
 #[test]
 fn a_straight_drawn_as_two_chords_between_two_turns_splits_their_run() {
     // From a synthetic hand trace at 0.5 m of noise: a 62 m left turn of three vertices,
@@ -527,14 +540,7 @@ fn a_straight_drawn_as_two_chords_between_two_turns_splits_their_run() {
         0.0, 14.01, 15.29, 16.93, 3.92, 3.87, 10.2, 16.89, 8.0, 20.59, 0.0,
     ];
     let edges = [63.8, 13.8, 14.6, 53.2, 54.3, 15.7, 10.2, 20.2, 8.0, 17.3];
-    let theta: Vec<f64> = theta_deg.iter().map(|t: &f64| t.to_radians()).collect();
-    let runs = find_runs(
-        &theta,
-        &|i| edges[i],
-        0.5,
-        MAX_BEND_RADIUS_M,
-        &FitOptions::default(),
-    );
+    let runs = runs_of_trace(&theta_deg, &edges, 0.5);
     assert_eq!(runs.len(), 2, "{runs:?}");
     assert_eq!((runs[0].first, runs[0].last), (1, 3), "{runs:?}");
     assert!(runs[1].first > 4, "{runs:?}");
@@ -1051,14 +1057,7 @@ fn a_straight_drawn_as_one_edge_inside_a_run_splits_it() {
         154.8, 49.7, 20.9, 27.8, 26.7, 26.3, 24.4, 48.8, 54.7, 45.4, 50.2, 33.5, 46.0, 45.2, 125.0,
         43.9, 37.0, 56.6, 35.5, 60.1, 14.6, 163.1,
     ];
-    let theta: Vec<f64> = theta_deg.iter().map(|t: &f64| t.to_radians()).collect();
-    let runs = find_runs(
-        &theta,
-        &|i| edges[i],
-        1.0,
-        MAX_BEND_RADIUS_M,
-        &FitOptions::default(),
-    );
+    let runs = runs_of_trace(&theta_deg, &edges, 1.0);
     let before = runs.iter().position(|r| r.last == 14);
     assert!(before.is_some_and(|k| runs[k + 1].first == 15), "{runs:?}");
 }
