@@ -749,10 +749,12 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         let taubin_start = taubin(&pts).filter(|g| g.1.is_finite() && g.1 < 1e5);
         let path = || path_guess(&pts, run, &w, &keep);
         let guess = taubin_start.unwrap_or_else(path);
-        // Of the fits from both starts, the closer to the points: four vertices of a 15 m
-        // corner turning 60°, zigzagging by the noise, gave Taubin's circle 3 m, and the
-        // fit from there stayed a 3.2 m circle 1.9 m rms off them (at 0.5 m of noise),
-        // which turned the lap the wrong way by 66°; the fit from the path found 12.7 m.
+        // Of the fits from three starts (Taubin's, the path's, the circle tangent to both
+        // lines through the points' centroid), the one of least misfit: four vertices of
+        // a 15 m corner turning 60°, zigzagging by the noise, gave Taubin's circle 3 m,
+        // and the fit from there stayed a 3.2 m circle 1.9 m rms off them (at 0.5 m of
+        // noise), which turned the lap the wrong way by 66°; the fit from the path found
+        // 12.7 m.
         let inside = |c: &circle::Circle| inside_its_lines(c, &tangents);
         let through_centroid = || match tangents[..] {
             [en, ex] => circle::tangent_through(&en, &ex, circle::centroid(&pts)),
@@ -773,9 +775,7 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
             // noise (a 12 m corner drawn as three vertices in 3 m, at 1 m of noise,
             // fits a circle under a metre): the circle tangent to both lines through
             // their centroid.
-            let c = circle::centroid(&pts);
-            let [en, ex] = tangents[..] else { return None };
-            fit_circle(&[c], &tangents, circle::tangent_through(&en, &ex, c)?)
+            fit_circle(&[circle::centroid(&pts)], &tangents, through_centroid()?)
         });
         // Drop edge vertices that belong to the straights: every vertex at either end
         // that sits more than 2.5σ off the circle, then refit, until none is left (a
@@ -2147,18 +2147,21 @@ fn split_at_one_edge_straights(
     for r in runs {
         let mut first = r.first;
         for j in r.first.max(1)..r.last {
-            let long = edge_len(j) > BRIDGE_EDGE_RATIO * edge_len(j - 1).max(edge_len(j + 1));
-            // The vertices beyond the edge's two, inside the run.
-            let beyond: Vec<usize> = [j.checked_sub(1).filter(|&i| i >= first), Some(j + 2)]
-                .into_iter()
-                .flatten()
-                .filter(|&i| i >= first.max(1) && i <= r.last)
-                .collect();
-            if !long || beyond.is_empty() {
+            if edge_len(j) <= BRIDGE_EDGE_RATIO * edge_len(j - 1).max(edge_len(j + 1)) {
                 continue;
             }
-            let kappa = beyond.iter().map(|&i| theta[i]).sum::<f64>() * r.sign
-                / beyond.iter().map(|&i| share(i)).sum::<f64>();
+            // The vertices beyond the edge's two, inside the run (each has a positive share).
+            let (mut turned_beyond, mut share_beyond) = (0.0, 0.0);
+            for i in [j - 1, j + 2] {
+                if (first.max(1)..=r.last).contains(&i) {
+                    turned_beyond += theta[i];
+                    share_beyond += share(i);
+                }
+            }
+            if share_beyond == 0.0 {
+                continue;
+            }
+            let kappa = turned_beyond * r.sign / share_beyond;
             let expected = kappa * (share(j) + share(j + 1));
             let turned = (theta[j] + theta[j + 1]) * r.sign;
             let sd = heading_sd(sigma, edge_len(j - 1), edge_len(j + 1));
