@@ -447,6 +447,9 @@ pub struct Accuracy {
     pub recall_resolved: f64,
     /// Fitted arcs with no true curve within 20 m of their middle.
     pub phantoms: usize,
+    /// Of those, the ones no true curve comes within 10 m of anywhere along them
+    /// ([`Phantom::OnStraight`]); the others overlap a real turn and misplace it.
+    pub phantoms_on_straights: usize,
     /// Median and 90th percentile of |radius error| / radius, ours.
     pub radius_err: (f64, f64),
     /// The same over arcs the oracle can fit (≥ 3 vertices): ours, then the oracle's.
@@ -463,6 +466,45 @@ pub struct Accuracy {
     pub mileage_interval_coverage: f64,
     /// Median over courses of the mileage interval's width over the fitted loss.
     pub mileage_interval_width: f64,
+}
+
+/// How a fitted arc with no true curve near its middle lies ([`phantom`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phantom {
+    /// No true curve within [`PHANTOM_TOUCH_M`] of any point along it: a turn made up
+    /// on a straight.
+    OnStraight,
+    /// A true curve comes that close somewhere along it: a real turn fitted too wide or
+    /// displaced, so that its middle lies on a straight.
+    Misplaced,
+}
+
+/// How far from every true curve a fitted arc's middle lies for it to be a phantom, m.
+pub const PHANTOM_MIDDLE_M: f64 = 20.0;
+
+/// How near a true curve must come to a phantom somewhere along it for it to be
+/// [`Phantom::Misplaced`], m.
+pub const PHANTOM_TOUCH_M: f64 = 10.0;
+
+/// Intervals a fitted arc is sampled at for [`phantom`].
+const PHANTOM_SAMPLES: usize = 40;
+
+/// Whether a fitted arc of middle `middle`, through the points `along` it, is a
+/// phantom among the true curves' points `curve`, and of which kind.
+pub fn phantom(
+    middle: [f64; 2],
+    along: impl IntoIterator<Item = [f64; 2]>,
+    curve: &[[f64; 2]],
+) -> Option<Phantom> {
+    let near = |p: [f64; 2], d: f64| curve.iter().any(|q| crate::course::dist(*q, p) < d);
+    if near(middle, PHANTOM_MIDDLE_M) {
+        return None;
+    }
+    if along.into_iter().any(|p| near(p, PHANTOM_TOUCH_M)) {
+        Some(Phantom::Misplaced)
+    } else {
+        Some(Phantom::OnStraight)
+    }
 }
 
 fn quantile(v: &mut [f64], q: f64) -> f64 {
@@ -599,6 +641,7 @@ pub fn accuracy_of(courses: usize, noise_m: f64, seed: u64, tracing: Tracing) ->
     let mut rng = Rng::new(seed ^ noise_m.to_bits());
     let (mut errs, mut common_ours, mut common_oracle) = (Vec::new(), Vec::new(), Vec::new());
     let (mut arcs_total, mut found, mut phantoms, mut covered) = (0usize, 0usize, 0usize, 0usize);
+    let mut phantoms_on_straights = 0usize;
     let (mut unresolved, mut unresolved_found) = (0usize, 0usize);
     let (mut mileage_errs, mut interval_hits, mut widths) = (Vec::new(), 0usize, Vec::new());
     let mut oracle_mileage_errs = Vec::new();
@@ -680,12 +723,19 @@ pub fn accuracy_of(courses: usize, noise_m: f64, seed: u64, tracing: Tracing) ->
             .filter(|s| s.curvature != 0.0)
             .map(|s| s.p)
             .collect();
-        for (_, m) in &fitted_arcs {
-            if !curve_points
-                .iter()
-                .any(|q| crate::course::dist(*q, *m) < 20.0)
-            {
-                phantoms += 1;
+        for (i, m) in &fitted_arcs {
+            let s = &fitted.segments[*i];
+            let along = (0..=PHANTOM_SAMPLES).map(|t| {
+                let f = t as f64 / PHANTOM_SAMPLES as f64;
+                to_gen(course.point_at(s.start_m + f * (s.end_m - s.start_m)))
+            });
+            match phantom(*m, along, &curve_points) {
+                Some(Phantom::OnStraight) => {
+                    phantoms += 1;
+                    phantoms_on_straights += 1;
+                }
+                Some(Phantom::Misplaced) => phantoms += 1,
+                None => {}
             }
         }
         // Mileage from fitted weights against the truth.
@@ -725,6 +775,7 @@ pub fn accuracy_of(courses: usize, noise_m: f64, seed: u64, tracing: Tracing) ->
         recall_resolved: (found - unresolved_found) as f64
             / (arcs_total - unresolved).max(1) as f64,
         phantoms,
+        phantoms_on_straights,
         radius_err: (quantile(&mut errs.clone(), 0.5), quantile(&mut errs, 0.9)),
         radius_err_common: (
             quantile(&mut common_ours.clone(), 0.5),
@@ -756,6 +807,41 @@ mod tests {
             assert!(end.p[0].hypot(end.p[1]) < 1e-6 * 1e4, "{:?}", end.p);
             assert!((end.heading - 2.0 * PI).abs() < 1e-9);
         }
+    }
+
+    #[test]
+    fn a_phantom_is_on_a_straight_only_where_no_true_curve_comes_near_it() {
+        // A true curve: a quarter circle of 50 m about the origin, a point a metre.
+        let curve: Vec<[f64; 2]> = (0..=78)
+            .map(|i| {
+                let a = f64::from(i) / 50.0;
+                [50.0 * a.cos(), 50.0 * a.sin()]
+            })
+            .collect();
+        let line = |from: [f64; 2], to: [f64; 2]| {
+            (0..=40).map(move |t| {
+                let f = f64::from(t) / 40.0;
+                [
+                    from[0] + f * (to[0] - from[0]),
+                    from[1] + f * (to[1] - from[1]),
+                ]
+            })
+        };
+        // Middle on the curve: no phantom, however far the arc runs.
+        let on = line([50.0, 0.0], [50.0, -300.0]);
+        assert_eq!(phantom([50.0, -5.0], on, &curve), None);
+        // Middle 25 m off, one end on the curve: a real turn misplaced.
+        let misplaced = line([50.0, 0.0], [50.0, -50.0]);
+        assert_eq!(
+            phantom([50.0, -25.0], misplaced, &curve),
+            Some(Phantom::Misplaced)
+        );
+        // 12 m from the curve at its nearest: made up on a straight.
+        let apart = line([62.0, 0.0], [62.0, -50.0]);
+        assert_eq!(
+            phantom([62.0, -25.0], apart, &curve),
+            Some(Phantom::OnStraight)
+        );
     }
 
     #[test]
