@@ -1271,8 +1271,15 @@ const TOUCHING_MAX_POINTS: usize = 3;
 /// held tangent to the chord through their end vertices, which is turned from the
 /// tangent at the inflection. A half of at most [`TOUCHING_MAX_POINTS`] vertices, next
 /// to a half of more, is refitted touching that half's circle; the two meet where the
-/// circles touch. `chords[j]` holds the own vertices of line `j` where it is a chord
-/// through its turns' end vertices; `sigma` is the vertices' noise.
+/// circles touch. Of halves drawn with as many vertices, the one no circle fitted is
+/// refitted, else whichever refit leaves the chicane's vertices nearer its circles: a
+/// 27 m half of two vertices held to the chord had come out 4.9 m. Over 1 200 synthetic
+/// laps (seeds 7, 11, 13, 17) the median mileage error went from 4.50 / 6.94 / 11.47 %
+/// to 4.47 / 6.91 / 11.47 % at 0.5 / 1 / 2 m of noise (held out, seeds 19, 23, 29, 31:
+/// 4.69 / 6.98 / 12.52 % to 4.65 / 7.07 / 12.51 %), the turns found and the phantoms
+/// within two of where they were. `chords[j]` holds the own
+/// vertices of line `j` where it is a chord through its turns' end vertices; `sigma` is
+/// the vertices' noise.
 fn touch_chicane_halves(arcs: &mut [ArcFit], c: &Turns, chords: &[Option<Vec<usize>>], sigma: f64) {
     let n = c.runs.len();
     if n < 2 {
@@ -1290,7 +1297,6 @@ fn touch_chicane_halves(arcs: &mut [ArcFit], c: &Turns, chords: &[Option<Vec<usi
             single[k] = None;
         }
     }
-    let last = c.w.pts.len() - 1;
     let v = |i: usize| c.w.pts[i];
     // Line j lies between run j − 1 and run j (a chicane across a closed lap's cut, at
     // j = 0, is left be: its two halves lie at the two ends of the working polyline).
@@ -1305,17 +1311,6 @@ fn touch_chicane_halves(arcs: &mut [ArcFit], c: &Turns, chords: &[Option<Vec<usi
         if c.runs[a].sign == c.runs[b].sign || arcs[ia].touching {
             continue;
         }
-        // The half to refit (the one of fewer vertices), the other, and whether the
-        // refitted one comes after the other.
-        let (na, nb) = (arcs[ia].n_points, arcs[ib].n_points);
-        let (p, ip, ig, after) = match na.cmp(&nb) {
-            std::cmp::Ordering::Greater => (b, ib, ia, true),
-            std::cmp::Ordering::Less => (a, ia, ib, false),
-            std::cmp::Ordering::Equal => continue,
-        };
-        if arcs[ip].n_points > TOUCHING_MAX_POINTS {
-            continue;
-        }
         // Halves that meet: the chord between their facing end vertices no longer than
         // CHICANE_JUNCTION_EDGES times the mean edge of either (a straight drawn as one
         // long chord between opposite turns is not a chicane).
@@ -1327,75 +1322,139 @@ fn touch_chicane_halves(arcs: &mut [ArcFit], c: &Turns, chords: &[Option<Vec<usi
         if dist(v(c.ends[a].1), v(c.ends[b].0)) > CHICANE_JUNCTION_EDGES * edge {
             continue;
         }
-        let run = &c.runs[p];
-        let (t_in, t_out) = travel(c.w, c.keep, run);
-        let (outer, travel_dir) = if after {
-            (c.lines[p + 1], t_out)
-        } else {
-            (c.lines[p], t_in)
+        // The half to refit: the one of fewer vertices. Of halves of as many, the one
+        // no circle fitted (its circle is a stand-in), else whichever refit leaves the
+        // chicane's vertices nearer its two circles.
+        let (na, nb) = (arcs[ia].n_points, arcs[ib].n_points);
+        let candidates: &[bool] = match na.cmp(&nb) {
+            std::cmp::Ordering::Greater => &[true],
+            std::cmp::Ordering::Less => &[false],
+            std::cmp::Ordering::Equal => {
+                match (arcs[ia].circle.is_unfitted(), arcs[ib].circle.is_unfitted()) {
+                    (true, false) => &[false],
+                    (false, true) => &[true],
+                    _ => &[false, true],
+                }
+            }
         };
-        let Some(outer) = outer else { continue };
-        let (lo, hi) = c.ends[p];
-        let points: Vec<[f64; 2]> = c.w.pts[lo..=hi].to_vec();
-        let shared: Vec<[f64; 2]> = between.iter().map(|&i| v(i)).collect();
-        // The tangent point lies between the half's outer end vertex and the next (or,
-        // at an open trace's end, anywhere on the straight ahead).
-        let far = |from: [f64; 2], dir: [f64; 2]| {
-            let k = 1e6 / dir[0].hypot(dir[1]).max(1e-12);
-            [from[0] + k * dir[0], from[1] + k * dir[1]]
-        };
-        let tangent_between = if after {
-            let q = if hi < last {
-                v(hi + 1)
-            } else {
-                far(v(hi), travel_dir)
-            };
-            [v(hi), q]
-        } else {
-            let back = [-travel_dir[0], -travel_dir[1]];
-            let q = if lo > 0 { v(lo - 1) } else { far(v(lo), back) };
-            [q, v(lo)]
-        };
-        let half = sbend::Half {
-            points: &points,
-            shared: &shared,
-            line: outer.towards_centre(travel_dir, run.sign),
-            travel: travel_dir,
-            other: arcs[ig].circle,
-            after,
-            junction_between: [v(c.ends[a].1), v(c.ends[b].0)],
-            tangent_between,
-            slack_m: 2.5 * sigma,
-        };
-        let Some(fit) = half.fit() else { continue };
-        // Kept where it fits as well as the noise allows and the vertices hold its
-        // radius to better than its own size (at 2 m of noise, halves of two or three
-        // vertices otherwise came out at the search's 3 m floor).
-        let n_fit = points.len() + shared.len();
-        let se_m = sigma * fit.circle.unit_covariance[2][2].sqrt();
-        if !within_noise(fit.rss, sigma, n_fit.saturating_sub(1).max(1))
-            || !(se_m < fit.circle.radius_m)
-        {
+        let best = candidates
+            .iter()
+            .filter_map(|&after| {
+                let (p, ip, ig) = if after { (b, ib, ia) } else { (a, ia, ib) };
+                if arcs[ip].n_points > TOUCHING_MAX_POINTS {
+                    return None;
+                }
+                let refit = touching_refit(&arcs[ig], c, p, after, between, sigma)?;
+                let (lo, hi) = c.ends[if after { a } else { b }];
+                let total = refit.fit.rss + circle_rss(&c.w.pts[lo..=hi], &arcs[ig].circle);
+                Some((after, refit, total))
+            })
+            .min_by(|x, y| x.2.total_cmp(&y.2));
+        let Some((after, refit, _)) = best else {
             continue;
-        }
-        let span = (c.ends[a].0.saturating_sub(3), (c.ends[b].1 + 3).min(last));
-        let at = |q: [f64; 2]| c.w.project(q, span.0, span.1);
-        let (s_junction, s_tangent) = (at(fit.junction), at(fit.tangent_point));
+        };
+        let (ip, ig) = if after { (ib, ia) } else { (ia, ib) };
         let t = &mut arcs[ip];
-        t.circle = fit.circle;
-        t.n_points = n_fit;
+        t.circle = refit.fit.circle;
+        t.n_points = refit.n_points;
         // The straight and the other circle each hold it.
         t.n_lines = 2;
         t.model_var_m2 = 0.0;
         t.touching = true;
         if after {
-            (t.s_in, t.s_out) = (s_junction, s_tangent);
-            arcs[ig].s_out = s_junction;
+            (t.s_in, t.s_out) = (refit.s_junction, refit.s_tangent);
+            arcs[ig].s_out = refit.s_junction;
         } else {
-            (t.s_in, t.s_out) = (s_tangent, s_junction);
-            arcs[ig].s_in = s_junction;
+            (t.s_in, t.s_out) = (refit.s_tangent, refit.s_junction);
+            arcs[ig].s_in = refit.s_junction;
         }
     }
+}
+
+/// A chicane half refitted touching its other half ([`touching_refit`]).
+struct TouchingRefit {
+    fit: sbend::Touching,
+    /// The vertices it is fitted to: its own and those between the halves.
+    n_points: usize,
+    /// Where, along the working polyline, it meets the other half and its straight.
+    s_junction: f64,
+    s_tangent: f64,
+}
+
+/// Run `p`'s half of a chicane refitted as the circle that touches `other`'s and is
+/// tangent to its own straight (`after`: it follows the other half), where that fits as
+/// well as the noise allows and its vertices hold its radius to better than its own
+/// size. `between` holds the vertices of the chord between the halves.
+fn touching_refit(
+    other: &ArcFit,
+    c: &Turns,
+    p: usize,
+    after: bool,
+    between: &[usize],
+    sigma: f64,
+) -> Option<TouchingRefit> {
+    let last = c.w.pts.len() - 1;
+    let v = |i: usize| c.w.pts[i];
+    let (a, b) = if after { (p - 1, p) } else { (p, p + 1) };
+    let run = &c.runs[p];
+    let (t_in, t_out) = travel(c.w, c.keep, run);
+    let (outer, travel_dir) = if after {
+        (c.lines[p + 1], t_out)
+    } else {
+        (c.lines[p], t_in)
+    };
+    let outer = outer?;
+    let (lo, hi) = c.ends[p];
+    let points: Vec<[f64; 2]> = c.w.pts[lo..=hi].to_vec();
+    let shared: Vec<[f64; 2]> = between.iter().map(|&i| v(i)).collect();
+    // The tangent point lies between the half's outer end vertex and the next (or,
+    // at an open trace's end, anywhere on the straight ahead).
+    let far = |from: [f64; 2], dir: [f64; 2]| {
+        let k = 1e6 / dir[0].hypot(dir[1]).max(1e-12);
+        [from[0] + k * dir[0], from[1] + k * dir[1]]
+    };
+    let tangent_between = if after {
+        let q = if hi < last {
+            v(hi + 1)
+        } else {
+            far(v(hi), travel_dir)
+        };
+        [v(hi), q]
+    } else {
+        let back = [-travel_dir[0], -travel_dir[1]];
+        let q = if lo > 0 { v(lo - 1) } else { far(v(lo), back) };
+        [q, v(lo)]
+    };
+    let half = sbend::Half {
+        points: &points,
+        shared: &shared,
+        line: outer.towards_centre(travel_dir, run.sign),
+        travel: travel_dir,
+        other: other.circle,
+        after,
+        junction_between: [v(c.ends[a].1), v(c.ends[b].0)],
+        tangent_between,
+        slack_m: 2.5 * sigma,
+    };
+    let fit = half.fit()?;
+    // Kept where it fits as well as the noise allows and the vertices hold its
+    // radius to better than its own size (at 2 m of noise, halves of two or three
+    // vertices otherwise came out at the search's 3 m floor).
+    let n_points = points.len() + shared.len();
+    let se_m = sigma * fit.circle.unit_covariance[2][2].sqrt();
+    if !within_noise(fit.rss, sigma, n_points.saturating_sub(1).max(1))
+        || !(se_m < fit.circle.radius_m)
+    {
+        return None;
+    }
+    let span = (c.ends[a].0.saturating_sub(3), (c.ends[b].1 + 3).min(last));
+    let at = |q: [f64; 2]| c.w.project(q, span.0, span.1);
+    Some(TouchingRefit {
+        s_junction: at(fit.junction),
+        s_tangent: at(fit.tangent_point),
+        fit,
+        n_points,
+    })
 }
 
 /// A fitted arc of a turn, on the working polyline, before it becomes a segment.

@@ -1061,3 +1061,46 @@ fn a_straight_drawn_as_one_edge_inside_a_run_splits_it() {
     let before = runs.iter().position(|r| r.last == 14);
     assert!(before.is_some_and(|k| runs[k + 1].first == 15), "{runs:?}");
 }
+
+#[test]
+fn a_chicane_whose_halves_have_as_many_vertices_refits_one_touching_the_other() {
+    // Part of a synthetic hand trace at 0.5 m of noise (seed 7, course 7): a 46.6 m
+    // right turning 35° (two vertices), then with no straight between a 27.0 m left
+    // turning 32° (two vertices 3.2 m apart) onto a 46.5 m straight. Each half held
+    // tangent to the chord between them, the left came out 4.9 m over 3 m of arc; the
+    // halves drawn alike, neither had been refitted touching the other.
+    let pts = vec![
+        [-605.5, 133.3],
+        [-536.7, 41.1],
+        [-516.4, 25.0],
+        [-466.3, -1.5],
+        [-413.1, -9.2],
+        [-377.2, -9.7],
+        [-269.8, -2.6],
+        [-32.4, 11.2],
+        [-21.9, 8.4],
+        [-2.8, 0.0],
+        [0.3, 0.6],
+        [68.3, 2.8],
+        [88.0, 12.0],
+        [98.0, 19.9],
+        [111.1, 37.4],
+        [118.9, 52.2],
+    ];
+    let c = course(pts, false);
+    let f = fit_at(&c, 0.5);
+    let left: Vec<&Segment> = f
+        .segments
+        .iter()
+        .filter(|s| {
+            s.kind == SegmentKind::Arc
+                && s.turn_rad > 0.0
+                && dist(c.point_at(0.5 * (s.start_m + s.end_m)), [-2.8, 0.0]) < 15.0
+        })
+        .collect();
+    let [half] = left[..] else {
+        panic!("one left-hand arc at the chicane: {left:?}");
+    };
+    let r = half.radius_m.unwrap();
+    assert!(r > 27.0 / 2.0 && r < 27.0 * 2.0, "{half:?}");
+}
