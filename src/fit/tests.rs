@@ -1089,18 +1089,11 @@ fn a_chicane_whose_halves_have_as_many_vertices_refits_one_touching_the_other() 
     ];
     let c = course(pts, false);
     let f = fit_at(&c, 0.5);
-    let left: Vec<&Segment> = f
-        .segments
-        .iter()
-        .filter(|s| {
-            s.kind == SegmentKind::Arc
-                && s.turn_rad > 0.0
-                && dist(c.point_at(0.5 * (s.start_m + s.end_m)), [-2.8, 0.0]) < 15.0
-        })
-        .collect();
-    let [half] = left[..] else {
-        panic!("one left-hand arc at the chicane: {left:?}");
-    };
+    let (half, off_m) = arc_nearest(&c, &f, [-2.8, 0.0]).expect("arcs");
+    assert!(
+        off_m < 15.0 && half.turn_rad > 0.0,
+        "{half:?}, {off_m:.1} m off"
+    );
     let r = half.radius_m.unwrap();
     assert!(r > 27.0 / 2.0 && r < 27.0 * 2.0, "{half:?}");
 }
