@@ -729,13 +729,9 @@ pub fn accuracy_of(courses: usize, noise_m: f64, seed: u64, tracing: Tracing) ->
                 let f = t as f64 / PHANTOM_SAMPLES as f64;
                 to_gen(course.point_at(s.start_m + f * (s.end_m - s.start_m)))
             });
-            match phantom(*m, along, &curve_points) {
-                Some(Phantom::OnStraight) => {
-                    phantoms += 1;
-                    phantoms_on_straights += 1;
-                }
-                Some(Phantom::Misplaced) => phantoms += 1,
-                None => {}
+            if let Some(kind) = phantom(*m, along, &curve_points) {
+                phantoms += 1;
+                phantoms_on_straights += usize::from(kind == Phantom::OnStraight);
             }
         }
         // Mileage from fitted weights against the truth.

@@ -1277,9 +1277,8 @@ const TOUCHING_MAX_POINTS: usize = 3;
 /// laps (seeds 7, 11, 13, 17) the median mileage error went from 4.50 / 6.94 / 11.47 %
 /// to 4.47 / 6.91 / 11.47 % at 0.5 / 1 / 2 m of noise (held out, seeds 19, 23, 29, 31:
 /// 4.69 / 6.98 / 12.52 % to 4.65 / 7.07 / 12.51 %), the turns found and the phantoms
-/// within two of where they were. `chords[j]` holds the own
-/// vertices of line `j` where it is a chord through its turns' end vertices; `sigma` is
-/// the vertices' noise.
+/// within two of where they were. `chords[j]` holds the own vertices of line `j` where
+/// it is a chord through its turns' end vertices; `sigma` is the vertices' noise.
 fn touch_chicane_halves(arcs: &mut [ArcFit], c: &Turns, chords: &[Option<Vec<usize>>], sigma: f64) {
     let n = c.runs.len();
     if n < 2 {
@@ -1340,20 +1339,24 @@ fn touch_chicane_halves(arcs: &mut [ArcFit], c: &Turns, chords: &[Option<Vec<usi
         let best = candidates
             .iter()
             .filter_map(|&after| {
-                let (p, ip, ig) = if after { (b, ib, ia) } else { (a, ia, ib) };
+                // The refitted half's run and arc, then the other's.
+                let (p, ip, g, ig) = if after {
+                    (b, ib, a, ia)
+                } else {
+                    (a, ia, b, ib)
+                };
                 if arcs[ip].n_points > TOUCHING_MAX_POINTS {
                     return None;
                 }
                 let refit = touching_refit(&arcs[ig], c, p, after, between, sigma)?;
-                let (lo, hi) = c.ends[if after { a } else { b }];
+                let (lo, hi) = c.ends[g];
                 let total = refit.fit.rss + circle_rss(&c.w.pts[lo..=hi], &arcs[ig].circle);
-                Some((after, refit, total))
+                Some((after, ip, ig, refit, total))
             })
-            .min_by(|x, y| x.2.total_cmp(&y.2));
-        let Some((after, refit, _)) = best else {
+            .min_by(|x, y| x.4.total_cmp(&y.4));
+        let Some((after, ip, ig, refit, _)) = best else {
             continue;
         };
-        let (ip, ig) = if after { (ib, ia) } else { (ia, ib) };
         let t = &mut arcs[ip];
         t.circle = refit.fit.circle;
         t.n_points = refit.n_points;
