@@ -379,20 +379,35 @@ fn thin(pts: &[[f64; 2]], min_edge_m: f64) -> Vec<usize> {
 
 /// A logged trace keeps a vertex for finding turns where it lies this many noise
 /// deviations off the chord ([`simplify`]): one vertex of a straight in 16 000 scatters
-/// that far from the line, so a straight keeps its ends and a handful of its noise's
-/// extremes (a chord between two of those sits off the line). At 3 deviations (one in
-/// 370) the synthetic logged traces (`fit-accuracy --logged-spacing-m`) had 4–6 times
-/// the phantom turns; at 5, 7–12 points fewer turns were found at 1 m of noise.
+/// that far from the line, so a straight keeps its ends and now and then one of its
+/// noise's extremes. On 300 synthetic laps logged at 5 m (`fit-accuracy --courses 100
+/// --logged-spacing-m 5`, seeds 7, 11, 13) at 0.5 / 1 / 2 m of noise, 3 deviations (one
+/// in 370) left 15 / 29 / 192 phantom turns against 8 / 10 / 65 at 4, and a median
+/// mileage error higher by 0.8–1.3 points at 0.5 m; 5 left as many phantoms as 4 but
+/// found 0.4–1.6 points fewer turns at 2 m.
 const LOGGED_SIMPLIFY_SIGMAS: f64 = 4.0;
 
-/// Indices of the Ramer–Douglas–Peucker simplification of `pts` to `eps_m`: the ends,
-/// and recursively the vertex farthest from the chord of each stretch while it lies
-/// more than `eps_m` off it.
-fn simplify(pts: &[[f64; 2]], eps_m: f64) -> Vec<usize> {
+/// The Ramer–Douglas–Peucker simplification of `pts` to `eps_m`: the ends, and
+/// recursively the vertex farthest from the chord of each stretch while it lies more
+/// than `eps_m` off it. Each kept vertex comes with its *anchor*, where the chords to it
+/// end: an end is its own anchor, any other kept vertex is anchored at its foot on the
+/// line through it and its two neighbours either side. A kept vertex is where the line
+/// bends or one of the noise's extremes, and a chord from an extreme tilts: its
+/// neighbours then come out past `eps_m`, and each one kept tilts the next chord. On a
+/// straight logged at 5 m with 0.5 m of noise that chain kept vertex pairs 10 m apart
+/// whose chords zigzagged by ±13°, and each pair became two phantom turns. From the
+/// anchor, on the line its neighbourhood runs along, the chord does not tilt. Over 300
+/// synthetic laps logged at 5 m (seeds 7, 11, 13) at 0.5 / 1 / 2 m of noise, anchoring
+/// cut the phantom turns from 69 / 56 / 226 to 8 / 10 / 65 and the median mileage
+/// error from 5.23–5.73 % to 3.77–5.15 % at 0.5 m (held out, seeds 17, 19, 23: 54 / 79 /
+/// 214 → 3 / 21 / 63 phantoms, the median error within ±0.7 points at 0.5 m). Lines
+/// through one or three neighbours either side did worse at 0.5 m (4.9–5.5 %, 4.6–5.5 %).
+fn simplify(pts: &[[f64; 2]], eps_m: f64) -> Vec<(usize, [f64; 2])> {
     let n = pts.len();
     let mut keep = vec![false; n];
     keep[0] = true;
     keep[n - 1] = true;
+    let mut anchor = pts.to_vec();
     let mut stack = vec![(0, n - 1)];
     while let Some((i, j)) = stack.pop() {
         if j <= i + 1 {
@@ -400,18 +415,25 @@ fn simplify(pts: &[[f64; 2]], eps_m: f64) -> Vec<usize> {
         }
         let (far, d) = (i + 1..j)
             .map(|k| {
-                let (p, _) = crate::course::nearest_on_segment(pts[k], pts[i], pts[j]);
+                let (p, _) = crate::course::nearest_on_segment(pts[k], anchor[i], anchor[j]);
                 (k, dist(p, pts[k]))
             })
             .max_by(|a, b| a.1.total_cmp(&b.1))
             .expect("a vertex between");
         if d > eps_m {
             keep[far] = true;
+            let around = &pts[far.saturating_sub(2).max(i)..=(far + 2).min(j)];
+            if let Some(l) = fit_line(around) {
+                anchor[far] = l.line.foot(pts[far]);
+            }
             stack.push((i, far));
             stack.push((far, j));
         }
     }
-    (0..n).filter(|&k| keep[k]).collect()
+    (0..n)
+        .filter(|&k| keep[k])
+        .map(|k| (k, anchor[k]))
+        .collect()
 }
 
 /// The tightest turn a logged trace's moving average must keep sharp, metres: the
@@ -578,7 +600,7 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         let thinned: Vec<[f64; 2]> = keep.iter().map(|&i| smoothed[i]).collect();
         let kept = simplify(&thinned, LOGGED_SIMPLIFY_SIGMAS * sigma_left)
             .into_iter()
-            .map(|i| keep[i])
+            .map(|(i, _)| keep[i])
             .collect();
         (Cow::Owned(smoothed), sigma_left, kept)
     } else {

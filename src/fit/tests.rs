@@ -375,22 +375,41 @@ fn simplify_keeps_a_straights_ends_and_a_curves_shape() {
         let a = i as f64 / 30.0;
         pts.push([200.0 + 30.0 * a.sin(), 30.0 - 30.0 * a.cos()]);
     }
-    let keep = simplify(&pts, 0.4);
-    // Not just its two ends: the kept vertices are the noise's extremes, and a chord
-    // between two of them sits a few deviations off the line, so a few more come out
-    // past ε from it. Still a handful out of 201.
+    let kept = simplify(&pts, 0.4);
+    let keep: Vec<usize> = kept.iter().map(|k| k.0).collect();
+    // Its two ends and at most a few of the noise's extremes out of 201.
     let on_straight = keep.iter().filter(|&&k| k <= 200).count();
-    assert!(on_straight <= 10, "{keep:?}");
+    assert!(on_straight <= 6, "{keep:?}");
     // The curve: a vertex every √(8Rε) ≈ 9.8 m or closer, so 47 m of arc keeps at least 4.
     let on_curve = keep.iter().filter(|&&k| k > 200).count();
     assert!((4..=12).contains(&on_curve), "{keep:?}");
-    // Every dropped vertex lies within ε of its kept neighbours' chord.
-    for w in keep.windows(2) {
-        for k in w[0] + 1..w[1] {
-            let (p, _) = crate::course::nearest_on_segment(pts[k], pts[w[0]], pts[w[1]]);
-            assert!(dist(p, pts[k]) <= 0.4 + 1e-12);
+    // Every dropped vertex lies within ε of the chord between its kept neighbours'
+    // anchors, and each anchor lies within the noise's reach of its vertex.
+    for w in kept.windows(2) {
+        for q in &pts[w[0].0 + 1..w[1].0] {
+            let (p, _) = crate::course::nearest_on_segment(*q, w[0].1, w[1].1);
+            assert!(dist(p, *q) <= 0.4 + 1e-12);
         }
     }
+    for &(k, a) in &kept {
+        assert!(
+            dist(a, pts[k]) < 0.5,
+            "vertex {k} anchored {} m away",
+            dist(a, pts[k])
+        );
+    }
+}
+
+#[test]
+fn simplify_keeps_a_straights_outlier_alone_not_with_its_neighbours() {
+    // A straight a vertex every 5 m, one vertex 3ε off it. Chords from the outlier itself
+    // put its neighbours 2.7–2.9ε off them, and they were kept too: a zigzag of three
+    // vertices 5 m apart. From its anchor they lie within ε.
+    let eps = 2.0;
+    let mut pts: Vec<[f64; 2]> = (0..=40).map(|i| [5.0 * i as f64, 0.0]).collect();
+    pts[10][1] = 3.0 * eps;
+    let keep: Vec<usize> = simplify(&pts, eps).into_iter().map(|k| k.0).collect();
+    assert_eq!(keep, vec![0, 10, 40]);
 }
 
 #[test]
