@@ -10,7 +10,7 @@
 //! of `fit(truth + e) − fit(truth)`, and where it is not (a segmentation that flips) the
 //! replicates flip with it.
 
-use super::{fit_once, FitOptions, FittedCourse, Segment, SegmentKind};
+use super::{fit_once, FitOptions, FittedCourse, Segment, SegmentKind, TraceKind};
 use crate::course::Course;
 use crate::rng::Rng;
 use rayon::prelude::*;
@@ -23,10 +23,12 @@ pub const REPLICATES: usize = 32;
 /// added to each coordinate of every vertex. Replicate `r` draws its noise from
 /// `Rng::new(seed + r)`, vertex by vertex from vertex `start` on round the lap, so the
 /// result depends neither on the thread count nor on which vertex a closed lap's trace
-/// starts at. The refits' own standard errors are the analytic ones.
-pub fn refits(
+/// starts at. Each refit takes the trace as the fit did (`kind`: by hand, dense or
+/// logged). The refits' own standard errors are the analytic ones.
+pub(crate) fn refits(
     course: &Course,
     options: &FitOptions,
+    kind: TraceKind,
     noise_m: f64,
     replicates: usize,
     seed: u64,
@@ -42,7 +44,7 @@ pub fn refits(
                 p[0] += noise_m * rng.normal();
                 p[1] += noise_m * rng.normal();
             }
-            fit_once(&again, options)
+            fit_once(&again, options, Some(kind))
         })
         .collect()
 }

@@ -183,7 +183,7 @@ pub struct FittedCourse {
     pub segments: Vec<Segment>,
     /// The pooled residual noise of all fits, metres.
     pub noise_m: f64,
-    /// The refits behind the standard errors ([`bootstrap::refits`]), whose own
+    /// The refits behind the standard errors ([`bootstrap`]), whose own
     /// `replicates` are empty; empty when the trace was not refitted.
     pub replicates: Vec<FittedCourse>,
 }
@@ -297,18 +297,28 @@ fn wrap(a: f64) -> f64 {
 /// spacing, so a robust spread of those distances (MAD, scaled for Gaussian noise and
 /// for the chord's own noise, `√1.5`) estimates σ. Such a trace is thinned to 5 m edges,
 /// long enough for a 250 m bend to turn measurably from vertex to vertex.
-fn working_noise(pts: &[[f64; 2]], user_sigma: f64) -> Working {
+///
+/// `as_traced` takes the trace as that kind instead of judging it: a refit's fresh noise
+/// makes the edges of a logger's trace at 5 m and 1 m of noise as uneven as a hand
+/// trace's, and its refits were taken by hand while the trace was not.
+fn working_noise(pts: &[[f64; 2]], user_sigma: f64, as_traced: Option<TraceKind>) -> Working {
     let mut edges: Vec<f64> = pts.windows(2).map(|p| dist(p[0], p[1])).collect();
     edges.sort_by(f64::total_cmp);
     let median_edge = edges[edges.len() / 2];
-    if (median_edge >= 4.0 * user_sigma && !evenly_spaced(&edges)) || pts.len() < 20 {
+    let by_hand = match as_traced {
+        Some(kind) => !kind.measured,
+        None => (median_edge >= 4.0 * user_sigma && !evenly_spaced(&edges)) || pts.len() < 20,
+    };
+    if by_hand {
         let thin_edge_m = (10.0 * user_sigma).min(8.0);
         return Working {
             sigma: user_sigma,
             keep: thin(pts, thin_edge_m),
             thin_edge_m,
-            logged: false,
-            measured: false,
+            kind: TraceKind {
+                logged: false,
+                measured: false,
+            },
         };
     }
     let mut dev: Vec<f64> = pts
@@ -337,8 +347,10 @@ fn working_noise(pts: &[[f64; 2]], user_sigma: f64) -> Working {
         sigma,
         keep,
         thin_edge_m: min_edge_m,
-        logged: evenly_spaced(&thinned),
-        measured: true,
+        kind: TraceKind {
+            logged: as_traced.map_or_else(|| evenly_spaced(&thinned), |k| k.logged),
+            measured: true,
+        },
     }
 }
 
@@ -358,9 +370,16 @@ struct Working {
     keep: Vec<usize>,
     /// The shortest edge [`thin`] kept, metres.
     thin_edge_m: f64,
+    /// How the trace was taken.
+    kind: TraceKind,
+}
+
+/// How a trace was taken, as [`working_noise`] judges it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct TraceKind {
     /// Evenly spaced, as a logger spaces them.
     logged: bool,
-    /// `sigma` was measured from the trace (a dense trace), not taken from the user.
+    /// Its noise was measured from the trace (a dense trace), not taken from the user.
     measured: bool,
 }
 
@@ -535,7 +554,7 @@ pub const REFIT_NOISE_MAX_RATIO: f64 = 3.0;
 /// closed lap traced from another vertex gets the same one, intervals included. A trace of more than [`BOOTSTRAP_MAX_VERTICES`] keeps the analytic
 /// error and has no refits.
 pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
-    let (mut fitted, measured_noise_m) = fit_measured(course, options);
+    let (mut fitted, measured_noise_m, kind) = fit_measured(course, options, None);
     if course.points.len() > BOOTSTRAP_MAX_VERTICES || options.bootstrap_replicates < 2 {
         return fitted;
     }
@@ -557,6 +576,7 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
     let refits = bootstrap::refits(
         course,
         options,
+        kind,
         noise_m,
         options.bootstrap_replicates,
         seed,
@@ -572,22 +592,27 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
     fitted
 }
 
-/// One fit, its standard errors the analytic ones.
-fn fit_once(course: &Course, options: &FitOptions) -> FittedCourse {
-    fit_measured(course, options).0
+/// One fit, its standard errors the analytic ones; the trace taken as `as_traced`, or
+/// as [`working_noise`] judges it.
+fn fit_once(course: &Course, options: &FitOptions, as_traced: Option<TraceKind>) -> FittedCourse {
+    fit_measured(course, options, as_traced).0
 }
 
-/// [`fit_once`], and the noise a dense trace showed (`None` for a hand trace, whose
-/// noise is the user's, not measurable from vertices metres apart).
-fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<f64>) {
+/// [`fit_once`], the noise a dense trace showed (`None` for a hand trace, whose noise
+/// is the user's, not measurable from vertices metres apart), and how it was taken.
+fn fit_measured(
+    course: &Course,
+    options: &FitOptions,
+    as_traced: Option<TraceKind>,
+) -> (FittedCourse, Option<f64>, TraceKind) {
     let w = Work::new(course);
     let Working {
         sigma,
         keep,
         thin_edge_m,
-        logged,
-        measured,
-    } = working_noise(&w.pts, options.noise_m.max(1e-3));
+        kind,
+    } = working_noise(&w.pts, options.noise_m.max(1e-3), as_traced);
+    let TraceKind { logged, measured } = kind;
     // A logged trace's vertices a metre or two apart each carry the full noise: find its
     // turns on a moving average. Its straights would still keep a vertex every few
     // metres, each a chance for noise to pass the turn test: simplify it as a person
@@ -1196,7 +1221,7 @@ fn fit_measured(course: &Course, options: &FitOptions) -> (FittedCourse, Option<
         noise_m: pooled,
         replicates: Vec::new(),
     };
-    (fitted, measured.then_some(sigma))
+    (fitted, measured.then_some(sigma), kind)
 }
 
 /// The turns of a lap with what was fitted around them: the working polyline, the

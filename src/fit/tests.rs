@@ -264,8 +264,8 @@ fn the_bootstrap_spread_matches_the_analytic_error_where_the_segmentation_is_sta
     for seed in 1..=24 {
         let syn = trace(pieces.clone(), 0.5, &mut crate::rng::Rng::new(seed));
         let c = course(syn.trace_xy, true);
-        let once = fit_once(&c, &options);
-        let refits = bootstrap::refits(&c, &options, once.noise_m, 64, seed, 0);
+        let (once, _, kind) = fit_measured(&c, &options, None);
+        let refits = bootstrap::refits(&c, &options, kind, once.noise_m, 64, seed, 0);
         let sd = bootstrap::radius_sd(&once, &refits);
         for (s, sd) in once.segments.iter().zip(sd) {
             if let (Some(se), Some(sd)) = (s.radius_se_m, sd) {
@@ -363,6 +363,34 @@ fn a_lap_traced_from_another_vertex_gets_the_same_fit_and_refits() {
             assert_eq!(radii(ra), radii(rb), "rotated by {k}");
         }
     }
+}
+
+#[test]
+fn a_logged_traces_refits_are_taken_as_logged_though_their_noise_looks_hand_traced() {
+    // Four 40 m corners logged a vertex every 5 m at 1.2 m of noise.
+    let pieces = corner_lap(4, &[crate::synthetic::Piece::Arc(40.0, PI / 2.0)]);
+    let syn = crate::synthetic::logged(pieces, 5.0, 1.2, &mut crate::rng::Rng::new(1));
+    let c = course(syn.trace_xy, true);
+    let options = FitOptions {
+        noise_m: 1.2,
+        ..FitOptions::default()
+    };
+    let (once, _, kind) = fit_measured(&c, &options, None);
+    assert!(kind.logged && kind.measured, "{kind:?}");
+    // The first refit's trace: its noise, added to the trace's own, leaves edges as
+    // uneven as a hand trace's.
+    let mut again = c.clone();
+    let mut rng = crate::rng::Rng::new(0);
+    for p in &mut again.points {
+        p[0] += once.noise_m * rng.normal();
+        p[1] += once.noise_m * rng.normal();
+    }
+    let w = Work::new(&again);
+    assert_ne!(working_noise(&w.pts, 1.2, None).kind, kind);
+    let refit = &bootstrap::refits(&c, &options, kind, once.noise_m, 1, 0, 0)[0];
+    let radii = |f: &FittedCourse| f.segments.iter().map(|s| s.radius_m).collect::<Vec<_>>();
+    assert_eq!(radii(refit), radii(&fit_once(&again, &options, Some(kind))));
+    assert_ne!(radii(refit), radii(&fit_once(&again, &options, None)));
 }
 
 #[test]
