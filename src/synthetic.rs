@@ -536,21 +536,27 @@ pub fn second_radius_evidence(
     other: usize,
     noise_m: f64,
 ) -> f64 {
-    let pts: Vec<[f64; 2]> = c
-        .trace_true
-        .iter()
-        .zip(&c.trace_piece)
-        .filter(|(_, &p)| p == piece || p == other)
-        .map(|(q, _)| *q)
-        .collect();
+    let pts = vertices_on(c, &c.trace_true, &[piece, other]);
     if pts.len() < 4 {
         return 0.0;
     }
-    circle::taubin(&pts)
-        .and_then(|start| circle::geometric(&pts, &[], start))
-        .map_or(0.0, |one| {
-            circle::misfit(&pts, &[], one.centre, one.radius_m) / (noise_m * noise_m)
-        })
+    circle_fit(&pts).map_or(0.0, |one| {
+        circle::misfit(&pts, &[], one.centre, one.radius_m) / (noise_m * noise_m)
+    })
+}
+
+/// Of the trace's vertices `xy` (noisy or true), those sampled on any of `pieces`.
+fn vertices_on(c: &SyntheticCourse, xy: &[[f64; 2]], pieces: &[usize]) -> Vec<[f64; 2]> {
+    xy.iter()
+        .zip(&c.trace_piece)
+        .filter(|(_, p)| pieces.contains(p))
+        .map(|(q, _)| *q)
+        .collect()
+}
+
+/// A geometric circle fit to `pts`, started from Taubin's (`None` with fewer than three).
+fn circle_fit(pts: &[[f64; 2]]) -> Option<circle::Circle> {
+    circle::taubin(pts).and_then(|start| circle::geometric(pts, &[], start))
 }
 
 /// Whether true arc `piece` is half of a compound turn whose second radius the trace
@@ -569,14 +575,7 @@ fn unresolved_half(c: &SyntheticCourse, piece: usize, noise_m: f64) -> bool {
 /// The oracle's circle for piece `piece`: a geometric fit to the traced vertices sampled
 /// on it (`None` with fewer than three).
 fn oracle_circle(c: &SyntheticCourse, piece: usize) -> Option<circle::Circle> {
-    let pts: Vec<[f64; 2]> = c
-        .trace_xy
-        .iter()
-        .zip(&c.trace_piece)
-        .filter(|(_, &p)| p == piece)
-        .map(|(q, _)| *q)
-        .collect();
-    circle::taubin(&pts).and_then(|start| circle::geometric(&pts, &[], start))
+    circle_fit(&vertices_on(c, &c.trace_xy, &[piece]))
 }
 
 /// The distance table an oracle would give: each true arc at the radius of a geometric
