@@ -1137,8 +1137,9 @@ fn fit_measured(
         // The trace's points at the arc's ends, seen from the centre of a circle much
         // smaller than their scatter, can sweep the wrong way (a 3.6 m circle in a 12 m
         // corner drawn by five vertices at 1 m of noise swept −109° of a 63° turn): an arc
-        // turns its run's way, by its length over its radius.
-        if sweep * a.run.sign <= 0.0 {
+        // turns its run's way, by its length over its radius. So does a stand-in, which
+        // no vertex lies on (one of 2.7 m and 6.5 m swept −184° at 2 m of noise).
+        if sweep * a.run.sign <= 0.0 || c.is_unfitted() {
             sweep = a.run.sign * (a.s_out - a.s_in) / c.radius_m;
         }
         // The noise to scale the covariance by: the arc's own scatter or the lap's pooled

@@ -394,6 +394,38 @@ fn a_logged_traces_refits_are_taken_as_logged_though_their_noise_looks_hand_trac
 }
 
 #[test]
+fn an_arc_no_circle_fits_turns_its_length_over_its_radius() {
+    // A stand-in circle (a turn drawn as one vertex where its chords meet) has no trace
+    // vertex on it: seen from its centre, the trace at its ends can sweep any angle (a
+    // 2.7 m stand-in of 6.5 m swept −184° at 2 m of noise). Over 120 synthetic laps at
+    // 2 m of noise, every one turns by its length over its radius.
+    let options = FitOptions {
+        noise_m: 2.0,
+        bootstrap_replicates: 0,
+        ..FitOptions::default()
+    };
+    let mut rng = crate::rng::Rng::new(7);
+    let mut stand_ins = 0;
+    for _ in 0..120 {
+        let pieces = crate::synthetic::random_pieces(&mut rng);
+        let syn = crate::synthetic::trace(pieces, 2.0, &mut rng);
+        let fitted = fit(&course(syn.trace_xy, true), &options);
+        let stand_in = |s: &&Segment| s.kind == SegmentKind::Arc && s.rms_m.is_nan();
+        for s in fitted.segments.iter().filter(stand_in) {
+            stand_ins += 1;
+            let r = s.radius_m.expect("an arc");
+            assert!(
+                (s.turn_rad.abs() - s.length_m / r).abs() < 1e-9,
+                "{s:?} turns {:.1}°, not {:.1}°",
+                s.turn_rad.to_degrees(),
+                (s.length_m / r).to_degrees()
+            );
+        }
+    }
+    assert!(stand_ins >= 20, "{stand_ins} stand-ins");
+}
+
+#[test]
 fn simplify_keeps_a_straights_ends_and_a_curves_shape() {
     let mut rng = crate::rng::Rng::new(4);
     // 200 m of straight at 0.1 m of noise, then a quarter circle of 30 m, a vertex a metre.
