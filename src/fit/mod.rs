@@ -302,13 +302,15 @@ fn wrap(a: f64) -> f64 {
 /// makes the edges of a logger's trace at 5 m and 1 m of noise as uneven as a hand
 /// trace's, and its refits were taken by hand while the trace was not.
 fn working_noise(pts: &[[f64; 2]], user_sigma: f64, as_traced: Option<TraceKind>) -> Working {
-    let mut edges: Vec<f64> = pts.windows(2).map(|p| dist(p[0], p[1])).collect();
-    edges.sort_by(f64::total_cmp);
-    let median_edge = edges[edges.len() / 2];
-    let by_hand = match as_traced {
-        Some(kind) => !kind.measured,
-        None => (median_edge >= 4.0 * user_sigma && !evenly_spaced(&edges)) || pts.len() < 20,
-    };
+    let by_hand = as_traced.map_or_else(
+        || {
+            let mut edges: Vec<f64> = pts.windows(2).map(|p| dist(p[0], p[1])).collect();
+            edges.sort_by(f64::total_cmp);
+            let median_edge = edges[edges.len() / 2];
+            (median_edge >= 4.0 * user_sigma && !evenly_spaced(&edges)) || pts.len() < 20
+        },
+        |kind| !kind.measured,
+    );
     if by_hand {
         let thin_edge_m = (10.0 * user_sigma).min(8.0);
         return Working {
@@ -338,17 +340,23 @@ fn working_noise(pts: &[[f64; 2]], user_sigma: f64, as_traced: Option<TraceKind>
     // Whether it was logged shows at the thinned spacing: noise of the order of the
     // spacing makes a logger's raw edges as uneven as a hand trace's.
     let keep = thin(pts, min_edge_m);
-    let mut thinned: Vec<f64> = keep
-        .windows(2)
-        .map(|k| dist(pts[k[0]], pts[k[1]]))
-        .collect();
-    thinned.sort_by(f64::total_cmp);
+    let logged = as_traced.map_or_else(
+        || {
+            let mut thinned: Vec<f64> = keep
+                .windows(2)
+                .map(|k| dist(pts[k[0]], pts[k[1]]))
+                .collect();
+            thinned.sort_by(f64::total_cmp);
+            evenly_spaced(&thinned)
+        },
+        |kind| kind.logged,
+    );
     Working {
         sigma,
         keep,
         thin_edge_m: min_edge_m,
         kind: TraceKind {
-            logged: as_traced.map_or_else(|| evenly_spaced(&thinned), |k| k.logged),
+            logged,
             measured: true,
         },
     }
