@@ -177,9 +177,10 @@ pub const MIN_REPLICATES: usize = 8;
 /// taken as independent; the arcs of a split turn left out): an arc of one to three
 /// vertices comes out too tight more often than too loose, its refits repeat that, and
 /// its analytic error (and the doubt between models, which a refit does not show) can
-/// be the larger. On synthetic
-/// hand-traced laps at 0.5 m of noise the refits' spread alone held the true loss 91.8 %
-/// of the time (1 200 laps), with both 95–98 %.
+/// be the larger. The refits are of the trace the fit says was drawn
+/// ([`crate::fit::bootstrap::as_fitted`]). On synthetic hand-traced laps at 0.5 m of noise
+/// (1 200 laps) the refits' spread alone held the true loss 89.5 % of the time, the
+/// propagated errors alone 94.5 %, and the larger of the two 96.3 % (95–97 % a seed).
 ///
 /// Otherwise each turn's radius is drawn independently and log-normally from its
 /// standard error ([`draw_interval`]).

@@ -9,6 +9,12 @@
 //! estimator that is smooth in the data, `fit(y + e*) − fit(y)` has the distribution
 //! of `fit(truth + e) − fit(truth)`, and where it is not (a segmentation that flips) the
 //! replicates flip with it.
+//!
+//! Where the estimate is far from smooth, the noise the trace already carries matters:
+//! `y + e*` is √2 times as noisy as the trace, and the mileage loss, which goes as a
+//! high power of the curvature, is driven by the kinks that extra noise draws. The
+//! mileage interval's refits therefore add their noise to the trace the fit says was
+//! drawn ([`as_fitted`]), a parametric bootstrap.
 
 use super::{fit_once, FitOptions, FittedCourse, Segment, SegmentKind, TraceKind};
 use crate::course::Course;
@@ -18,6 +24,38 @@ use rayon::prelude::*;
 /// Refits behind [`radius_sd`] by default: the standard deviation of 32 draws is
 /// within about 13 % of the truth.
 pub const REPLICATES: usize = 32;
+
+/// `course` with each vertex inside a fitted arc moved onto the arc's circle, the trace
+/// the fit says was drawn: what the mileage interval's refits add their noise to, so a
+/// refit's trace is as noisy as the one traced, not √2 times as noisy. Vertices of straights and
+/// transitions keep their place (a straight is drawn as its trace), and so do those of a
+/// stand-in arc, whose radius the trace does not hold (its standard error is its radius).
+pub fn as_fitted(course: &Course, fitted: &FittedCourse) -> Course {
+    let mut out = course.clone();
+    let n = course.points.len();
+    let lap = course.length_m;
+    let mut s = 0.0;
+    for k in 0..n {
+        if k > 0 {
+            s += crate::course::dist(course.points[k - 1], course.points[k]);
+        }
+        let on = fitted.segments.iter().find(|g| {
+            g.kind == SegmentKind::Arc && [s, s + lap].iter().any(|&x| g.start_m < x && x < g.end_m)
+        });
+        let Some((c, r)) = on
+            .filter(|g| g.radius_se_m.zip(g.radius_m).is_some_and(|(se, r)| se < r))
+            .and_then(|g| g.centre.zip(g.radius_m))
+        else {
+            continue;
+        };
+        let p = course.points[k];
+        let d = crate::course::dist(p, c);
+        if d > 0.0 {
+            out.points[k] = [c[0] + r * (p[0] - c[0]) / d, c[1] + r * (p[1] - c[1]) / d];
+        }
+    }
+    out
+}
 
 /// `replicates` refits of `course` with `options`, each with Gaussian noise of `noise_m`
 /// added to each coordinate of every vertex. Replicate `r` draws its noise from

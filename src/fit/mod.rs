@@ -64,8 +64,9 @@
 //!    its plausibility, as in Bayesian model averaging. The standard error is then
 //!    raised to the spread of the radius over refits of the trace with fresh noise (of
 //!    the lap's pooled residual, at most [`REFIT_NOISE_MAX_RATIO`] times the noise a
-//!    dense trace shows), where that is larger ([`bootstrap`]); the refits are kept for
-//!    the mileage interval. Which vertices an arc gets, and whether its
+//!    dense trace shows), where that is larger ([`bootstrap`]); refits of the trace the
+//!    fit says was drawn (its arcs' vertices on their circles) are kept for the mileage
+//!    interval. Which vertices an arc gets, and whether its
 //!    turn splits, hang on a vertex or two, and the analytic error holds them fixed
 //!    (traces of more than [`BOOTSTRAP_MAX_VERTICES`] are not refitted).
 //! 5. **Extents.** An arc runs between its tangent points on the neighbouring lines (or
@@ -183,8 +184,9 @@ pub struct FittedCourse {
     pub segments: Vec<Segment>,
     /// The pooled residual noise of all fits, metres.
     pub noise_m: f64,
-    /// The refits behind the standard errors ([`bootstrap`]), whose own
-    /// `replicates` are empty; empty when the trace was not refitted.
+    /// Refits of the trace as fitted, with fresh noise ([`bootstrap::as_fitted`]), for
+    /// the mileage interval; their own `replicates` are empty. Empty when the trace was
+    /// not refitted.
     pub replicates: Vec<FittedCourse>,
 }
 
@@ -556,8 +558,20 @@ pub const REFIT_NOISE_MAX_RATIO: f64 = 3.0;
 /// with fresh noise of the lap's pooled size, at most [`REFIT_NOISE_MAX_RATIO`] times
 /// the noise a dense trace shows ([`bootstrap`]): the analytic error holds
 /// the segmentation fixed, and which vertices an arc gets, and whether its turn splits,
-/// hang on a vertex or two. The refits are kept in [`FittedCourse::replicates`] (the mileage interval
-/// reads their losses). The replicates' noise is seeded from the course and drawn
+/// hang on a vertex or two. As many refits of the trace the fit says was drawn
+/// ([`bootstrap::as_fitted`]: each arc's vertices moved onto its circle), with noise of
+/// the same size, are kept in [`FittedCourse::replicates`], whose losses the mileage
+/// interval reads: the loss goes as a high power of the curvature, and fresh noise on a
+/// trace that carries its own, √2 times the noise in all, makes kinks the fit of the
+/// trace does not (12 of 32 refits of Monaco had an arc of 2–6 m radius; the one with a
+/// 2 m arc lost 181 MPG where the fit loses 3.1). The radius's spread still comes from refits of
+/// the trace itself: those of the fitted trace lose the trace's departures from the
+/// model, and held the true radius 92–95 % of the time where these hold it 94–96 %.
+/// Where the fit leaves more than the refits' noise (a smooth survey, whose refits'
+/// noise is capped), the fitted circles depart from the trace by many noise deviations
+/// and step where they meet: the refits of the trace itself serve for both (projected,
+/// Silesia's survey gave one refit in 32 an arc of 14.6 m; its tightest is 22 m).
+/// Both sets' noise is seeded from the course and drawn
 /// round the lap from the vertex its fit starts at, so a fit is reproducible, and a
 /// closed lap traced from another vertex gets the same one, intervals included. A trace of more than [`BOOTSTRAP_MAX_VERTICES`] keeps the analytic
 /// error and has no refits.
@@ -566,8 +580,47 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
     if course.points.len() > BOOTSTRAP_MAX_VERTICES || options.bootstrap_replicates < 2 {
         return fitted;
     }
-    // The seed, and each vertex's noise, in the order of the lap from its fit's own
-    // start: the same closed lap traced from another vertex gets the same refits.
+    let (seed, start) = refit_seed(course);
+    let noise_m = match measured_noise_m {
+        Some(sigma) => fitted.noise_m.min(REFIT_NOISE_MAX_RATIO * sigma),
+        None => fitted.noise_m,
+    };
+    let refit = |trace: &Course| {
+        bootstrap::refits(
+            trace,
+            options,
+            kind,
+            noise_m,
+            options.bootstrap_replicates,
+            seed,
+            start,
+        )
+    };
+    let of_trace = refit(course);
+    let sd = bootstrap::radius_sd(&fitted, &of_trace);
+    // The mileage interval's refits start from the trace the fit says was drawn: the
+    // loss goes as a high power of the curvature, and noise added to a trace that
+    // already carries its own makes kinks of 2–6 m radius the fit never reports. Not
+    // where the fit leaves more than the noise refitted with (a smooth survey): there
+    // the circles depart from the trace by many noise deviations, and where two of them
+    // meet, or meet a straight, the fitted trace steps.
+    let drawn = if fitted.noise_m <= noise_m {
+        refit(&bootstrap::as_fitted(course, &fitted))
+    } else {
+        of_trace
+    };
+    for (seg, sd) in fitted.segments.iter_mut().zip(sd) {
+        if let Some(sd) = sd {
+            seg.radius_se_m = Some(seg.radius_se_m.map_or(sd, |se| se.max(sd)));
+        }
+    }
+    fitted.replicates = drawn;
+    fitted
+}
+
+/// The refits' seed, and the vertex their noise starts at: the lap's, from its fit's own
+/// start, so the same closed lap traced from another vertex gets the same refits.
+fn refit_seed(course: &Course) -> (u64, usize) {
     let start = lap_start(course);
     let (before, from) = course.points.split_at(start);
     let seed = from
@@ -577,27 +630,7 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
             (h.rotate_left(5) ^ p[0].to_bits() ^ p[1].to_bits().rotate_left(32))
                 .wrapping_mul(0x100_0000_01B3)
         });
-    let noise_m = match measured_noise_m {
-        Some(sigma) => fitted.noise_m.min(REFIT_NOISE_MAX_RATIO * sigma),
-        None => fitted.noise_m,
-    };
-    let refits = bootstrap::refits(
-        course,
-        options,
-        kind,
-        noise_m,
-        options.bootstrap_replicates,
-        seed,
-        start,
-    );
-    let sd = bootstrap::radius_sd(&fitted, &refits);
-    for (seg, sd) in fitted.segments.iter_mut().zip(sd) {
-        if let Some(sd) = sd {
-            seg.radius_se_m = Some(seg.radius_se_m.map_or(sd, |se| se.max(sd)));
-        }
-    }
-    fitted.replicates = refits;
-    fitted
+    (seed, start)
 }
 
 /// One fit, its standard errors the analytic ones; the trace taken as `as_traced`, or

@@ -394,6 +394,94 @@ fn a_logged_traces_refits_are_taken_as_logged_though_their_noise_looks_hand_trac
 }
 
 #[test]
+fn the_mileage_refits_trace_puts_each_fitted_arcs_vertices_on_its_circle_and_no_others() {
+    use crate::synthetic::{random_pieces, trace};
+    let mut rng = crate::rng::Rng::new(5);
+    let syn = trace(random_pieces(&mut rng), 1.0, &mut rng);
+    let c = course(syn.trace_xy, true);
+    let fitted = fit_at(&c, 1.0);
+    let drawn = bootstrap::as_fitted(&c, &fitted);
+    let (mut on_arcs, mut kept) = (0, 0);
+    let mut s = 0.0;
+    for k in 0..c.points.len() {
+        if k > 0 {
+            s += dist(c.points[k - 1], c.points[k]);
+        }
+        let (p, q) = (c.points[k], drawn.points[k]);
+        let arc = fitted.segments.iter().find(|g| {
+            g.kind == SegmentKind::Arc
+                && [s, s + c.length_m]
+                    .iter()
+                    .any(|&x| g.start_m < x && x < g.end_m)
+        });
+        match arc.filter(|g| g.radius_se_m.unwrap() < g.radius_m.unwrap()) {
+            Some(g) => {
+                let off = (dist(q, g.centre.unwrap()) - g.radius_m.unwrap()).abs();
+                assert!(off < 1e-9, "vertex {k} is {off} m off its arc's circle");
+                // Moved along its radius, not round the circle.
+                let (a, b) = (
+                    [p[0] - g.centre.unwrap()[0], p[1] - g.centre.unwrap()[1]],
+                    [q[0] - g.centre.unwrap()[0], q[1] - g.centre.unwrap()[1]],
+                );
+                assert!(
+                    (a[0] * b[1] - a[1] * b[0]).abs()
+                        < 1e-9 * dist(p, g.centre.unwrap()) * g.radius_m.unwrap()
+                );
+                on_arcs += 1;
+            }
+            None => {
+                assert_eq!(p, q, "vertex {k} is on no fitted arc");
+                kept += 1;
+            }
+        }
+    }
+    assert!(on_arcs >= 20 && kept >= 5, "{on_arcs} on arcs, {kept} kept");
+    assert!(c
+        .points
+        .iter()
+        .zip(&drawn.points)
+        .any(|(p, q)| dist(*p, *q) > 0.05));
+}
+
+#[test]
+fn the_mileage_refits_are_of_the_fitted_trace_and_the_radius_errors_of_the_trace() {
+    use crate::synthetic::{random_pieces, trace};
+    let mut rng = crate::rng::Rng::new(6);
+    let syn = trace(random_pieces(&mut rng), 1.0, &mut rng);
+    let c = course(syn.trace_xy, true);
+    let options = FitOptions::default();
+    let full = fit(&c, &options);
+    let (analytic, measured, kind) = fit_measured(&c, &options, None);
+    assert!(
+        measured.is_none(),
+        "a hand trace: its refits' noise is the fit's residual"
+    );
+    let (seed, start) = refit_seed(&c);
+    let reps = options.bootstrap_replicates;
+    let of = |t: &Course| bootstrap::refits(t, &options, kind, full.noise_m, reps, seed, start);
+    let (of_drawn, of_trace) = (of(&bootstrap::as_fitted(&c, &analytic)), of(&c));
+    let radii = |f: &FittedCourse| f.segments.iter().map(|s| s.radius_m).collect::<Vec<_>>();
+    assert_eq!(full.replicates.len(), reps);
+    for (a, b) in full.replicates.iter().zip(&of_drawn) {
+        assert_eq!(radii(a), radii(b));
+    }
+    assert!(full
+        .replicates
+        .iter()
+        .zip(&of_trace)
+        .any(|(a, b)| radii(a) != radii(b)));
+    let sd = bootstrap::radius_sd(&analytic, &of_trace);
+    for ((s, own), sd) in full.segments.iter().zip(&analytic.segments).zip(sd) {
+        let want = match (own.radius_se_m, sd) {
+            (Some(se), Some(sd)) => Some(se.max(sd)),
+            (se, None) => se,
+            (None, sd) => sd,
+        };
+        assert_eq!(s.radius_se_m, want);
+    }
+}
+
+#[test]
 fn an_arc_no_circle_fits_turns_its_length_over_its_radius() {
     // A stand-in circle (a turn drawn as one vertex where its chords meet) has no trace
     // vertex on it: seen from its centre, the trace at its ends can sweep any angle (a

@@ -295,7 +295,7 @@ impl Weights {
         self
     }
 
-    /// The weights of the trace's refits ([`crate::fit::bootstrap`]); empty when it was
+    /// The weights of the fitted trace's refits ([`crate::fit::bootstrap::as_fitted`]); empty when it was
     /// not refitted, or the weights were not fitted.
     pub fn replicates(&self) -> &[Weights] {
         &self.replicates
