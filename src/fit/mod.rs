@@ -311,7 +311,7 @@ fn working_noise(pts: &[[f64; 2]], user_sigma: f64, as_traced: Option<TraceKind>
             let median_edge = edges[edges.len() / 2];
             (median_edge >= 4.0 * user_sigma && !evenly_spaced(&edges)) || pts.len() < 20
         },
-        |kind| !kind.measured,
+        |kind| kind == TraceKind::Hand,
     );
     if by_hand {
         let thin_edge_m = (10.0 * user_sigma).min(8.0);
@@ -319,10 +319,7 @@ fn working_noise(pts: &[[f64; 2]], user_sigma: f64, as_traced: Option<TraceKind>
             sigma: user_sigma,
             keep: thin(pts, thin_edge_m),
             thin_edge_m,
-            kind: TraceKind {
-                logged: false,
-                measured: false,
-            },
+            kind: TraceKind::Hand,
         };
     }
     let mut dev: Vec<f64> = pts
@@ -351,15 +348,16 @@ fn working_noise(pts: &[[f64; 2]], user_sigma: f64, as_traced: Option<TraceKind>
             thinned.sort_by(f64::total_cmp);
             evenly_spaced(&thinned)
         },
-        |kind| kind.logged,
+        |kind| kind == TraceKind::Logged,
     );
     Working {
         sigma,
         keep,
         thin_edge_m: min_edge_m,
-        kind: TraceKind {
-            logged,
-            measured: true,
+        kind: if logged {
+            TraceKind::Logged
+        } else {
+            TraceKind::Dense
         },
     }
 }
@@ -386,11 +384,25 @@ struct Working {
 
 /// How a trace was taken, as [`working_noise`] judges it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(crate) struct TraceKind {
-    /// Evenly spaced, as a logger spaces them.
-    logged: bool,
-    /// Its noise was measured from the trace (a dense trace), not taken from the user.
-    measured: bool,
+pub(crate) enum TraceKind {
+    /// By hand: vertices metres apart in turns, its noise the user's.
+    Hand,
+    /// Dense but unevenly spaced: its noise measured from the trace.
+    Dense,
+    /// Dense and evenly spaced, as a logger spaces them: its noise measured too.
+    Logged,
+}
+
+impl TraceKind {
+    /// Whether the trace was logged.
+    fn logged(self) -> bool {
+        self == Self::Logged
+    }
+
+    /// Whether its noise was measured from the trace, not taken from the user.
+    fn measured(self) -> bool {
+        self != Self::Hand
+    }
 }
 
 /// Indices of a thinned polyline: vertices kept so that no kept edge is shorter than
@@ -653,7 +665,7 @@ fn fit_measured(
         thin_edge_m,
         kind,
     } = working_noise(&w.pts, options.noise_m.max(1e-3), as_traced);
-    let TraceKind { logged, measured } = kind;
+    let (logged, measured) = (kind.logged(), kind.measured());
     // A logged trace's vertices a metre or two apart each carry the full noise: find its
     // turns on a moving average. Its straights would still keep a vertex every few
     // metres, each a chance for noise to pass the turn test: simplify it as a person

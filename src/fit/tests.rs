@@ -376,7 +376,7 @@ fn a_logged_traces_refits_are_taken_as_logged_though_their_noise_looks_hand_trac
         ..FitOptions::default()
     };
     let (once, _, kind) = fit_measured(&c, &options, None);
-    assert!(kind.logged && kind.measured, "{kind:?}");
+    assert_eq!(kind, TraceKind::Logged);
     // The first refit's trace: its noise, added to the trace's own, leaves edges as
     // uneven as a hand trace's.
     let mut again = c.clone();
