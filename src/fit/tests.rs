@@ -33,6 +33,13 @@ fn course(points: Vec<[f64; 2]>, closed: bool) -> Course {
     }
 }
 
+/// A random synthetic closed lap traced by hand at 1 m of noise, from `seed`.
+fn hand_lap(seed: u64) -> Course {
+    let mut rng = crate::rng::Rng::new(seed);
+    let syn = crate::synthetic::trace(crate::synthetic::random_pieces(&mut rng), 1.0, &mut rng);
+    course(syn.trace_xy, true)
+}
+
 /// A stadium: straights of `l` along y = ±r, semicircles of radius `r`, counter-clockwise,
 /// vertices every `step_deg` in the turns and one in the middle of each straight.
 fn stadium(l: f64, r: f64, step_deg: f64, start_shift: usize) -> Vec<[f64; 2]> {
@@ -282,10 +289,7 @@ fn the_bootstrap_spread_matches_the_analytic_error_where_the_segmentation_is_sta
 
 #[test]
 fn a_fit_is_reproducible_and_its_errors_never_fall_below_the_analytic_ones() {
-    use crate::synthetic::{random_pieces, trace};
-    let mut rng = crate::rng::Rng::new(21);
-    let syn = trace(random_pieces(&mut rng), 1.0, &mut rng);
-    let c = course(syn.trace_xy, true);
+    let c = hand_lap(21);
     let options = FitOptions::default();
     let a = fit(&c, &options);
     let ses = |f: &FittedCourse| f.segments.iter().map(|s| s.radius_se_m).collect::<Vec<_>>();
@@ -395,10 +399,7 @@ fn a_logged_traces_refits_are_taken_as_logged_though_their_noise_looks_hand_trac
 
 #[test]
 fn the_mileage_refits_trace_puts_each_fitted_arcs_vertices_on_its_circle_and_no_others() {
-    use crate::synthetic::{random_pieces, trace};
-    let mut rng = crate::rng::Rng::new(5);
-    let syn = trace(random_pieces(&mut rng), 1.0, &mut rng);
-    let c = course(syn.trace_xy, true);
+    let c = hand_lap(5);
     let fitted = fit_at(&c, 1.0);
     let drawn = bootstrap::as_fitted(&c, &fitted);
     let (mut on_arcs, mut kept) = (0, 0);
@@ -445,10 +446,7 @@ fn the_mileage_refits_trace_puts_each_fitted_arcs_vertices_on_its_circle_and_no_
 
 #[test]
 fn the_mileage_refits_are_of_the_fitted_trace_and_the_radius_errors_of_the_trace() {
-    use crate::synthetic::{random_pieces, trace};
-    let mut rng = crate::rng::Rng::new(6);
-    let syn = trace(random_pieces(&mut rng), 1.0, &mut rng);
-    let c = course(syn.trace_xy, true);
+    let c = hand_lap(6);
     let options = FitOptions::default();
     let full = fit(&c, &options);
     let (analytic, measured, kind) = fit_measured(&c, &options, None);
