@@ -27,9 +27,10 @@ pub const REPLICATES: usize = 32;
 
 /// `course` with each vertex inside a fitted arc moved onto the arc's circle, the trace
 /// the fit says was drawn: what the mileage interval's refits add their noise to, so a
-/// refit's trace is as noisy as the one traced, not √2 times as noisy. Vertices of straights and
-/// transitions keep their place (a straight is drawn as its trace), and so do those of a
-/// stand-in arc, whose radius the trace does not hold (its standard error is its radius).
+/// refit's trace is as noisy as the one traced, not √2 times as noisy. Vertices of
+/// straights and transitions keep their place (a straight is drawn as its trace), and so
+/// do those of an arc whose radius the trace does not hold (a stand-in: its standard
+/// error is its radius).
 pub fn as_fitted(course: &Course, fitted: &FittedCourse) -> Course {
     let mut out = course.clone();
     let n = course.points.len();

@@ -184,9 +184,10 @@ pub struct FittedCourse {
     pub segments: Vec<Segment>,
     /// The pooled residual noise of all fits, metres.
     pub noise_m: f64,
-    /// Refits of the trace as fitted, with fresh noise ([`bootstrap::as_fitted`]), for
-    /// the mileage interval; their own `replicates` are empty. Empty when the trace was
-    /// not refitted.
+    /// The refits behind the mileage interval: of the trace as fitted, with fresh noise
+    /// ([`bootstrap::as_fitted`]), or of the trace itself where the fit leaves more than
+    /// that noise (a smooth survey; see [`fit`]). Their own `replicates` are empty. Empty
+    /// when the trace was not refitted.
     pub replicates: Vec<FittedCourse>,
 }
 
@@ -576,9 +577,10 @@ pub const REFIT_NOISE_MAX_RATIO: f64 = 3.0;
 /// interval reads: the loss goes as a high power of the curvature, and fresh noise on a
 /// trace that carries its own, √2 times the noise in all, makes kinks the fit of the
 /// trace does not (12 of 32 refits of Monaco had an arc of 2–6 m radius; the one with a
-/// 2 m arc lost 181 MPG where the fit loses 3.1). The radius's spread still comes from refits of
-/// the trace itself: those of the fitted trace lose the trace's departures from the
-/// model, and held the true radius 92–95 % of the time where these hold it 94–96 %.
+/// 2 m arc lost 181 MPG where the fit loses 3.1). The radius's spread still comes from
+/// refits of the trace itself: those of the fitted trace lose the trace's departures
+/// from the model, and held the true radius 92–95 % of the time where these hold it
+/// 94–96 %.
 /// Where the fit leaves more than the refits' noise (a smooth survey, whose refits'
 /// noise is capped), the fitted circles depart from the trace by many noise deviations
 /// and step where they meet: the refits of the trace itself serve for both (projected,

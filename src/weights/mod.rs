@@ -295,8 +295,9 @@ impl Weights {
         self
     }
 
-    /// The weights of the fitted trace's refits ([`crate::fit::bootstrap::as_fitted`]); empty when it was
-    /// not refitted, or the weights were not fitted.
+    /// The weights of the refits behind the mileage interval
+    /// ([`crate::fit::FittedCourse::replicates`]); empty when the trace was not refitted,
+    /// or the weights were not fitted.
     pub fn replicates(&self) -> &[Weights] {
         &self.replicates
     }
