@@ -900,15 +900,17 @@ fn fit_measured(
         }
         // No circle fits: a turn drawn as one vertex where both its lines meet (a chord
         // through it on either side), which any radius whose tangent points lie on its
-        // edges draws. The start's radius stands in, tangent to both lines so that the
-        // arc is centred on their corner, and the segment says that nothing holds it
-        // (its standard error is the radius itself).
-        let circle = circle.unwrap_or_else(|| {
-            let centre = match tangents[..] {
-                [en, ex] => circle::tangent_centre(&en, &ex, guess.1),
-                _ => None,
-            };
-            circle::Circle::unfitted(centre.unwrap_or(guess.0), guess.1)
+        // edges draws. The start's radius stands in, at most the largest such radius
+        // ([`stand_in_max_radius`]), tangent to both lines so that the arc is centred on
+        // their corner, and the segment says that nothing holds it (its standard error
+        // is the radius itself).
+        let circle = circle.unwrap_or_else(|| match tangents[..] {
+            [en, ex] => {
+                let r = guess.1.min(stand_in_max_radius(&runs, k, &edge_len));
+                let centre = circle::tangent_centre(&en, &ex, r);
+                circle::Circle::unfitted(centre.unwrap_or(guess.0), r)
+            }
+            _ => circle::Circle::unfitted(guess.0, guess.1),
         });
         // Extents: tangent points on the lines, else the middle of the edge to the
         // neighbouring turn.
@@ -2512,6 +2514,38 @@ fn fit_line(pts: &[[f64; 2]]) -> Option<StraightFit> {
         stt,
         end_var_m2: 0.0,
     })
+}
+
+/// The largest radius a stand-in for run `k` may take: one whose tangent points lie on
+/// the edges beside the run and, on an edge it shares with a neighbouring turn, on its
+/// own half of it. A 24° vertex 17 m after a chicane's other half and 250 m before the
+/// next turn stood in at 321 m (the path over the turn, 134 m, over its turn), reached
+/// 68 m back along the chord, and squeezed the other half to nothing. Over 1 200
+/// synthetic hand-traced laps (`fit-accuracy --courses 300`, seeds 7, 11, 13, 17) the
+/// bound raised recall from 98.18 / 95.09 / 88.73 % to 98.40 / 95.37 / 89.03 % at 0.5
+/// / 1 / 2 m of noise and cut the phantom turns from 9 / 55 / 165 to 8 / 47 / 148
+/// (held out, seeds 19, 23, 29, 31: 98.02 / 94.73 / 88.45 → 98.30 / 95.00 / 88.65 %,
+/// 13 / 41 / 164 → 8 / 35 / 149 phantoms). The median mileage errors fell at 0.5 and
+/// 1 m (their mean over the eight seeds from 4.56 to 4.49 % and from 6.93 to 6.76 %)
+/// and rose at 2 m (12.10 to 12.29 %). Bounding it on shared edges only did no better.
+fn stand_in_max_radius(runs: &[Run], k: usize, edge_len: &dyn Fn(usize) -> f64) -> f64 {
+    let run = &runs[k];
+    let half_tan = (0.5 * run.turn.abs()).tan();
+    if run.first == 0 || !(half_tan > 0.0 && half_tan.is_finite()) {
+        return f64::INFINITY;
+    }
+    let shared_before = k > 0 && runs[k - 1].last + 1 == run.first;
+    let shared_after = runs.get(k + 1).is_some_and(|n| n.first == run.last + 1);
+    let reach = |edge: usize, shared: bool| {
+        let e = edge_len(edge);
+        if shared {
+            0.5 * e
+        } else {
+            e
+        }
+    };
+    let reach_m = reach(run.first - 1, shared_before).min(reach(run.last, shared_after));
+    (reach_m / half_tan).max(MIN_RADIUS_M)
 }
 
 /// A turn's circle from the heading change over its path: r ≈ path length / turn.

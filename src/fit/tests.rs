@@ -966,6 +966,51 @@ fn a_turn_drawn_as_one_vertex_between_chords_is_centred_on_it_and_held_by_nothin
 }
 
 #[test]
+fn a_one_vertex_turn_stands_in_on_its_own_edges_and_leaves_its_neighbour_whole() {
+    // Part of a synthetic hand trace at 0.5 m of noise (seed 17, course 288): a 223 m
+    // straight drawn as one 171 m edge, then a chicane with no straight between its
+    // halves, a 14.9 m left turning 40° (two vertices 3.4 m apart) and an 18 m right
+    // turning 39° (one vertex 13.4 m on), then a 247 m straight drawn as one 250 m
+    // edge. No circle fits the lone right-hand vertex between its chords: its stand-in
+    // took the path over the turn, 134 m, over its 24° for a radius of 321 m, reached
+    // 68 m back along the chord, and the left half inside that reach was squeezed to
+    // nothing: the chicane came out as one right-hand turn of 15°.
+    let pts = vec![
+        [607.70, 0.39],
+        [631.55, 21.42],
+        [656.59, 45.69],
+        [781.29, 163.15],
+        [782.57, 166.26],
+        [787.52, 178.74],
+        [966.65, 353.91],
+        [982.03, 365.99],
+        [998.97, 372.87],
+    ];
+    let at = crate::course::polyline_length(&pts[..6], false);
+    let c = course(pts, false);
+    let f = fit_at(&c, 0.5);
+    let (left, off_left) = arc_nearest(&c, &f, [782.0, 164.7]).expect("arcs");
+    assert!(
+        off_left < 10.0 && left.direction == Direction::Left,
+        "{:#?}",
+        f.segments
+    );
+    let lone = [787.52, 178.74];
+    let (right, off_right) = arc_nearest(&c, &f, lone).expect("arcs");
+    assert!(
+        off_right < 10.0 && right.direction == Direction::Right,
+        "{:#?}",
+        f.segments
+    );
+    assert!(right.radius_se_m >= right.radius_m, "a stand-in: {right:?}");
+    // Its tangent points lie on its own half of the edge back to the left half (from
+    // the half's first vertex: the second, 3.4 m on, is thinned out for finding turns).
+    let edge_back = dist([781.29, 163.15], lone);
+    assert!(right.start_m >= at - 0.5 * edge_back - 1e-6, "{right:?}");
+    assert!(left.end_m <= right.start_m + 1e-6, "{left:?} {right:?}");
+}
+
+#[test]
 fn a_straights_vertex_that_turns_a_degree_on_long_edges_does_not_join_two_turns() {
     // Part of a synthetic hand trace at 0.5 m of noise (seed 11, course 22): a 211 m arc,
     // a 250 m straight drawn with two vertices that turn 1–2° on edges of 120 m
