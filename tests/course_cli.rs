@@ -3,7 +3,7 @@
 
 use crate::common::*;
 use ackertrack::course::{ingest, polyline_length, IngestOptions, TraceFormat};
-use ackertrack::fit::{fit, FitOptions, SegmentKind};
+use ackertrack::fit::{fit, FitOptions, SegmentKind, MIN_RADIUS_M};
 use geographiclib_rs::{Geodesic, InverseGeodesic};
 use polars::prelude::*;
 use std::io::Write;
@@ -128,7 +128,10 @@ fn all_forty_f1_circuits_ingest_project_and_fit() {
                 "{id}: {s:?}"
             );
             if let Some(r) = s.radius_m {
-                assert!(r.is_finite() && r > 0.0, "{id}: {s:?}");
+                // No tighter than a road turns: an arc under that is a fit gone wrong
+                // (a change that let a split keep a 2.17 m circle put Monaco's loss at
+                // 112 MPG where it is 3.1).
+                assert!(r.is_finite() && r >= MIN_RADIUS_M, "{id}: {s:?}");
             }
         }
     }

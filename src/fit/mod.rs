@@ -2565,7 +2565,7 @@ fn path_guess(pts: &[[f64; 2]], run: &Run, w: &Work, keep: &[usize]) -> ([f64; 2
 }
 
 /// No road a vehicle drives turns tighter than this; a fit below it is noise.
-const MIN_RADIUS_M: f64 = 3.0;
+pub const MIN_RADIUS_M: f64 = 3.0;
 
 /// Clothoid transitions are kept when they lower the turn's residual sum of squares by
 /// more than this many times `ln(n)` noise variances (a BIC-like penalty for the extra
