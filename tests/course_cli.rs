@@ -2,7 +2,7 @@
 //! all 40 F1 circuits, venues, weights and their files.
 
 use crate::common::*;
-use ackertrack::course::{ingest, polyline_length, IngestOptions, TraceFormat};
+use ackertrack::course::{dist, ingest, polyline_length, IngestOptions, TraceFormat};
 use ackertrack::fit::{fit, FitOptions, SegmentKind, MIN_RADIUS_M};
 use geographiclib_rs::{Geodesic, InverseGeodesic};
 use polars::prelude::*;
@@ -73,6 +73,58 @@ fn f1() -> Vec<Circuit> {
             )
         })
         .collect()
+}
+
+/// The radius of the circle through three points.
+fn circumradius(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
+    let cross = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+    dist(a, b) * dist(b, c) * dist(c, a) / (2.0 * cross.abs())
+}
+
+/// Two corners fitted as compounds (a tight arc, then a long gentle one) whose joint
+/// fit went wrong, each by its apex vertex. The Red Bull Ring's Remus hairpin is drawn
+/// by vertices 9–10 m apart, the tightest circle through three of them 9.8 m: the joint
+/// fit started from the split's own first arc fell into a valley where that arc touches
+/// no vertex and came out 4.5 m, fitting seven times worse than the 13 m pair it
+/// missed. Monaco's corner 1.48 km into the lap turns 36° at one vertex (13.8 m through
+/// it and its neighbours): the best pair from more guesses put a 7.3 m arc that nothing
+/// held ahead of a 190 m one, and the lap's loss rose from 3.1 to 4.7 MPG.
+#[test]
+fn f1_corners_are_no_tighter_than_their_vertices_draw_them() {
+    let bytes =
+        std::fs::read(root().join("tests/fixtures/f1-circuits/f1-circuits.geojson")).unwrap();
+    for (id, lon, lat) in [
+        ("at-1969", 14.754075, 47.226242),
+        ("mc-1929", 7.422253, 43.736779),
+    ] {
+        let opts = IngestOptions {
+            feature: Some(id.into()),
+            reverse: false,
+        };
+        let course = ingest(&bytes, TraceFormat::GeoJson, &opts).unwrap();
+        let apex = course.projection.forward(lon, lat);
+        let pts = &course.points;
+        let k = (0..pts.len())
+            .min_by(|&a, &b| dist(pts[a], apex).total_cmp(&dist(pts[b], apex)))
+            .unwrap();
+        assert!(dist(pts[k], apex) < 0.1, "{id}: no vertex at the apex");
+        let s_apex = polyline_length(&pts[..=k], false);
+        // The tightest circle through three consecutive vertices about the apex.
+        let drawn = (k - 2..=k)
+            .map(|i| circumradius(pts[i], pts[i + 1], pts[i + 2]))
+            .fold(f64::INFINITY, f64::min);
+        let tightest = fit(&course, &FitOptions::default())
+            .segments
+            .iter()
+            .filter(|s| s.kind == SegmentKind::Arc)
+            .filter(|s| (s.start_m - 15.0..s.end_m + 15.0).contains(&s_apex))
+            .filter_map(|s| s.radius_m)
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            (0.75 * drawn..3.0 * drawn).contains(&tightest),
+            "{id}: tightest arc at the apex {tightest} m, its vertices draw {drawn} m"
+        );
+    }
 }
 
 #[test]

@@ -1588,8 +1588,10 @@ struct ArcFit {
 /// vertex it chose, so the two radii trade against each other across a junction that a
 /// hand trace marks with a vertex or two (on synthetic laps at 0.5 m of noise the
 /// compound turns' share of the loss was 20 % off at the median, and 9 % too high). The
-/// pair replaces the circles when it fits the points as well as the noise allows (χ²
-/// within three standard deviations of its degrees of freedom).
+/// pair, the best from several guesses ([`twoarc::Pair::fit_best`]), replaces the circles
+/// when it fits the points as well as the noise allows (χ² within three standard
+/// deviations of its degrees of freedom), neither of its circles is under
+/// [`MIN_RADIUS_M`], and the points hold each radius to better than its own size.
 fn join_pairs(arcs: &mut [ArcFit], turns: &Turns, sigma: f64) {
     let Turns { w, runs, .. } = *turns;
     let mut parts = vec![0usize; runs.len()];
@@ -1619,12 +1621,23 @@ fn join_pairs(arcs: &mut [ArcFit], turns: &Turns, sigma: f64) {
         let stride = (hi - lo + 1).div_ceil(3 * SPLIT_POINTS).max(1);
         let pts: Vec<[f64; 2]> = w.pts[lo..=hi].iter().step_by(stride).copied().collect();
         let pair = run.pair(&pts, entry, exit);
-        // The guess: the first circle's extent and turn.
+        // The guesses: the first circle's extent and turn, and that circle turning the
+        // shares of the whole turn `pair_split` tries.
         let u_in = transition::along(&pair.entry, run.sign);
         let p_in = point_at(w, a.s_in);
         let t0 = (p_in[0] - pts[0][0]) * u_in[0] + (p_in[1] - pts[0][1]) * u_in[1];
         let l1 = (a.s_out - a.s_in).max(1.0);
-        let Some(fit) = pair.fit(t0, l1, run.sign * l1 / a.circle.radius_m) else {
+        let r1 = a.circle.radius_m;
+        let shared = SHARE_GUESSES.map(|f| (t0, f * r1 * run.turn.abs(), f * run.turn));
+        let guesses = std::iter::once((t0, l1, run.sign * l1 / a.circle.radius_m)).chain(shared);
+        // Each arc must be one a road turns and the vertices hold (its standard error
+        // under its radius): the best pair of a Monaco corner from more guesses put a
+        // 7.3 m arc, 6 m long and its error 138 m, ahead of a 190 m one, and the lap's
+        // loss rose by half.
+        let held = |a: &twoarc::Arc| {
+            a.radius_m >= MIN_RADIUS_M && sigma * a.unit_var_m2.sqrt() < a.radius_m
+        };
+        let Some(fit) = pair.fit_best(guesses, |f| f.arcs.iter().all(held)) else {
             i += 1;
             continue;
         };
@@ -1709,11 +1722,10 @@ fn pair_split(
     let u_in = transition::along(&entry, run.sign);
     let (origin, foot) = (entry.foot(pts[0]), entry.foot(plain.centre));
     let t0 = (foot[0] - origin[0]) * u_in[0] + (foot[1] - origin[1]) * u_in[1];
-    let Some(fit) = [0.3, 0.5, 0.7]
-        .iter()
-        .filter_map(|&f| pair.fit(t0, f * plain.radius_m * turn, run.sign * f * turn))
-        .min_by(|a, b| a.rss.total_cmp(&b.rss))
-    else {
+    let Some(fit) = pair.fit_best(
+        SHARE_GUESSES.map(|f| (t0, f * plain.radius_m * turn, run.sign * f * turn)),
+        |_| true,
+    ) else {
         return (None, 0.0);
     };
     let [a1, a2] = fit.arcs;
@@ -1777,6 +1789,10 @@ impl Part {
         self.circle.rms_m.powi(2) * self.count as f64
     }
 }
+
+/// Where a fitted pair's guesses put the junction: these shares of the turn go to its
+/// first arc.
+const SHARE_GUESSES: [f64; 3] = [0.3, 0.5, 0.7];
 
 /// How many times a part may be split again: a turn becomes at most 2^depth circles.
 const SPLIT_DEPTH: usize = 2;

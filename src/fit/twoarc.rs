@@ -215,6 +215,23 @@ impl Pair<'_> {
         })
     }
 
+    /// The best of the fits from several guesses `(t0, l1, phi1)` ([`Pair::fit`]) that
+    /// `keep` accepts: the residual has flat valleys where the first arc is too short to
+    /// touch any point, and a start that falls into one stays there at any radius (a
+    /// 13 m corner's pair started from its split's own first arc came out 4.5 m, its
+    /// residual seven times the 13 m one's).
+    pub fn fit_best(
+        &self,
+        guesses: impl IntoIterator<Item = (f64, f64, f64)>,
+        keep: impl Fn(&TwoArcs) -> bool,
+    ) -> Option<TwoArcs> {
+        guesses
+            .into_iter()
+            .filter_map(|(t0, l1, phi1)| self.fit(t0, l1, phi1))
+            .filter(|f| keep(f))
+            .min_by(|a, b| a.rss.total_cmp(&b.rss))
+    }
+
     /// Fits the pair from a guess: the first arc starting `t0` metres along the entry line
     /// from the first point's foot, `l1` metres long, turning `phi1` (signed). `None` when
     /// no valid pair is found near it.
