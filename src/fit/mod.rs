@@ -1588,10 +1588,11 @@ struct ArcFit {
 /// vertex it chose, so the two radii trade against each other across a junction that a
 /// hand trace marks with a vertex or two (on synthetic laps at 0.5 m of noise the
 /// compound turns' share of the loss was 20 % off at the median, and 9 % too high). The
-/// pair, the best from several guesses ([`twoarc::Pair::fit_best`]), replaces the circles
-/// when it fits the points as well as the noise allows (χ² within three standard
-/// deviations of its degrees of freedom), neither of its circles is under
-/// [`MIN_RADIUS_M`], and the points hold each radius to better than its own size.
+/// pair replaces the circles when it fits the points as well as the noise allows (χ²
+/// within three standard deviations of its degrees of freedom). It is started from the
+/// split's own circles, and kept only if its tighter circle is at least [`MIN_RADIUS_M`]
+/// and held by the points to better than its own radius; failing that, the best such
+/// pair from three other guesses ([`SHARE_GUESSES`]) is tried.
 fn join_pairs(arcs: &mut [ArcFit], turns: &Turns, sigma: f64) {
     let Turns { w, runs, .. } = *turns;
     let mut parts = vec![0usize; runs.len()];
@@ -1629,15 +1630,28 @@ fn join_pairs(arcs: &mut [ArcFit], turns: &Turns, sigma: f64) {
         let l1 = (a.s_out - a.s_in).max(1.0);
         let r1 = a.circle.radius_m;
         let shared = SHARE_GUESSES.map(|f| (t0, f * r1 * run.turn.abs(), f * run.turn));
-        let guesses = std::iter::once((t0, l1, run.sign * l1 / a.circle.radius_m)).chain(shared);
-        // Each arc must be one a road turns and the vertices hold (its standard error
-        // under its radius): the best pair of a Monaco corner from more guesses put a
-        // 7.3 m arc, 6 m long and its error 138 m, ahead of a 190 m one, and the lap's
-        // loss rose by half.
-        let held = |a: &twoarc::Arc| {
-            a.radius_m >= MIN_RADIUS_M && sigma * a.unit_var_m2.sqrt() < a.radius_m
+        // A pair's tighter arc must be one a road turns and the vertices hold (its
+        // standard error under its radius), since the loss goes as a high power of the
+        // curvature: the best pair of a Monaco corner put a 7.3 m arc, 6 m long and its
+        // error 138 m, ahead of a 190 m one, and the lap's loss rose by half. Its wider
+        // arc may be loose: on logged laps it is often a short piece standing in for a
+        // clothoid, and asking it to be held as well raised their median mileage error
+        // (a vertex every 5 m, 0.5 m of noise, one seed) from 3.8 to 5.4 %.
+        //
+        // The other guesses are tried only when the pair started from the split's own
+        // circles is not held: the residual has flat valleys where the first arc is too
+        // short to touch any vertex, and there that start stays at any radius.
+        let held = |f: &twoarc::TwoArcs| {
+            let [a1, a2] = f.arcs;
+            let tighter = if a1.radius_m <= a2.radius_m { a1 } else { a2 };
+            tighter.radius_m >= MIN_RADIUS_M
+                && sigma * tighter.unit_var_m2.sqrt() < tighter.radius_m
         };
-        let Some(fit) = pair.fit_best(guesses, |f| f.arcs.iter().all(held)) else {
+        let fit = pair
+            .fit(t0, l1, run.sign * l1 / r1)
+            .filter(held)
+            .or_else(|| pair.fit_best(shared, held));
+        let Some(fit) = fit else {
             i += 1;
             continue;
         };
