@@ -74,6 +74,9 @@
 //!    segments' lengths add up to the course length exactly. On a hand trace a turn's
 //!    arcs are then shortened, about their middles, until together they turn (length
 //!    over radius) no further than the turn's lines deflect (`clip_to_deflection`).
+//!    An arc left under a metre long or turning under half `min_turn_deg`, or on a hand
+//!    trace under `min_turn_deg` with a radius its vertices do not hold (standard error
+//!    at least the radius), joins the straights (`merge_degenerate`).
 //!
 //! 6. **Transitions.** A turn of 20–170° between two lines is also fitted as straight →
 //!    clothoid → arc → clothoid → straight (symmetric clothoids of length L, the lines
@@ -1268,7 +1271,7 @@ fn fit_measured(
     if w.length_m > cursor + 1e-9 || raw.is_empty() {
         raw.push(straight(cursor, w.length_m, lines[runs.len()]));
     }
-    let mut segments = relabel(merge_degenerate(raw, options), &w);
+    let mut segments = relabel(merge_degenerate(raw, options, !measured), &w);
     for (i, s) in segments.iter_mut().enumerate() {
         s.index = i;
     }
@@ -1988,12 +1991,33 @@ fn inside_its_lines(c: &circle::Circle, lines: &[Line]) -> bool {
 
 /// An arc squeezed to almost nothing by its neighbours (under a metre, or turning less
 /// than half the minimum turn between its tangent points) is no turn: it becomes part
-/// of the straight, and neighbouring straights join.
-fn merge_degenerate(raw: Vec<Segment>, options: &FitOptions) -> Vec<Segment> {
+/// of the straight, and neighbouring straights join. So does one turning less than the
+/// minimum turn, both between its tangent points and as length over radius (the two
+/// differ where the trace between its ends runs inside its circle), whose radius its
+/// vertices do not hold (a standard error of at least the radius: its curvature within
+/// one deviation of a straight's) — on a hand trace (`hand`), where such arcs are
+/// noise on a few vertices metres apart: over 1 200 synthetic laps at 2 m of noise,
+/// dropping them took the phantom arcs from 148 to 106 and those on straights from 35
+/// to 20. A dense trace's are mostly parts of a split turn: dropping them there lost up
+/// to 0.5 points of recall on logged laps (a vertex every 5 m).
+fn merge_degenerate(raw: Vec<Segment>, options: &FitOptions, hand: bool) -> Vec<Segment> {
+    let min_turn = options.min_turn_deg.to_radians();
+    let unheld = |s: &Segment| match (s.radius_m, s.radius_se_m) {
+        (Some(r), Some(se)) => se >= r,
+        _ => true,
+    };
     let mut out: Vec<Segment> = Vec::with_capacity(raw.len());
     for mut s in raw {
         if s.kind == SegmentKind::Arc
-            && (s.length_m < 1.0 || s.turn_rad.abs() < 0.5 * options.min_turn_deg.to_radians())
+            && (s.length_m < 1.0
+                || s.turn_rad.abs() < 0.5 * min_turn
+                || (s
+                    .turn_rad
+                    .abs()
+                    .max(s.length_m / s.radius_m.unwrap_or(f64::INFINITY))
+                    < min_turn
+                    && hand
+                    && unheld(&s)))
         {
             s.kind = SegmentKind::Straight;
             s.radius_m = None;

@@ -1307,3 +1307,60 @@ fn a_chicane_whose_halves_have_as_many_vertices_refits_one_touching_the_other() 
     let r = half.radius_m.unwrap();
     assert!(r > 27.0 / 2.0 && r < 27.0 * 2.0, "{half:?}");
 }
+
+/// A segment of `kind` from `start_m`, `length_m` long, turning `turn_deg`; an arc's
+/// radius and its standard error in `arc`, metres.
+fn seg(
+    kind: SegmentKind,
+    start_m: f64,
+    length_m: f64,
+    turn_deg: f64,
+    arc: Option<(f64, f64)>,
+) -> Segment {
+    Segment {
+        index: 0,
+        kind,
+        direction: Direction::Left,
+        radius_m: arc.map(|a| a.0),
+        radius_se_m: arc.map(|a| a.1),
+        centre: arc.map(|_| [0.0, 0.0]),
+        length_m,
+        turn_rad: turn_deg.to_radians(),
+        start_m,
+        end_m: start_m + length_m,
+        rms_m: 0.1,
+    }
+}
+
+#[test]
+fn a_small_arc_its_vertices_do_not_hold_is_straight_on_a_hand_trace() {
+    // As in a synthetic lap at 1 m of noise (seed 7, course 120): a 9.4 m arc, 1.2 m
+    // long, turning 7°, with a standard error of 2.8·10⁷ m, on a straight.
+    let lap = |arc: Segment| {
+        let end = arc.end_m;
+        vec![
+            seg(SegmentKind::Straight, 0.0, 100.0, 0.5, None),
+            arc,
+            seg(SegmentKind::Straight, end, 100.0, -0.5, None),
+        ]
+    };
+    let options = FitOptions::default();
+    let unheld = seg(SegmentKind::Arc, 100.0, 1.2, 7.2, Some((9.4, 2.8e7)));
+    let merged = merge_degenerate(lap(unheld.clone()), &options, true);
+    assert_eq!(merged.len(), 1, "{merged:?}");
+    assert_eq!(merged[0].kind, SegmentKind::Straight);
+    assert!((merged[0].length_m - 201.2).abs() < 1e-9);
+    assert!((merged[0].turn_rad - 7.2_f64.to_radians()).abs() < 1e-12);
+    // A dense trace's such arc is part of a split turn: kept.
+    assert_eq!(merge_degenerate(lap(unheld), &options, false).len(), 3);
+    // Kept: one its vertices hold, one turning the minimum, and one whose length over
+    // radius turns far more than its ends deflect.
+    for kept in [
+        seg(SegmentKind::Arc, 100.0, 1.2, 7.2, Some((9.4, 9.0))),
+        seg(SegmentKind::Arc, 100.0, 40.0, 10.5, Some((200.0, 300.0))),
+        seg(SegmentKind::Arc, 100.0, 8.0, 7.2, Some((7.4, 17.3))),
+    ] {
+        let merged = merge_degenerate(lap(kept.clone()), &options, true);
+        assert_eq!(merged.len(), 3, "{kept:?} merged: {merged:?}");
+    }
+}
