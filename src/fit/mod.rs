@@ -2002,22 +2002,19 @@ fn inside_its_lines(c: &circle::Circle, lines: &[Line]) -> bool {
 /// to 0.5 points of recall on logged laps (a vertex every 5 m).
 fn merge_degenerate(raw: Vec<Segment>, options: &FitOptions, hand: bool) -> Vec<Segment> {
     let min_turn = options.min_turn_deg.to_radians();
-    let unheld = |s: &Segment| match (s.radius_m, s.radius_se_m) {
-        (Some(r), Some(se)) => se >= r,
-        _ => true,
+    // On a hand trace: under the minimum turn both ways, its radius not held.
+    let noise = |s: &Segment| {
+        let sweep_or_length = s
+            .turn_rad
+            .abs()
+            .max(s.length_m / s.radius_m.unwrap_or(f64::INFINITY));
+        hand && sweep_or_length < min_turn
+            && s.radius_se_m.zip(s.radius_m).is_none_or(|(se, r)| se >= r)
     };
     let mut out: Vec<Segment> = Vec::with_capacity(raw.len());
     for mut s in raw {
         if s.kind == SegmentKind::Arc
-            && (s.length_m < 1.0
-                || s.turn_rad.abs() < 0.5 * min_turn
-                || (s
-                    .turn_rad
-                    .abs()
-                    .max(s.length_m / s.radius_m.unwrap_or(f64::INFINITY))
-                    < min_turn
-                    && hand
-                    && unheld(&s)))
+            && (s.length_m < 1.0 || s.turn_rad.abs() < 0.5 * min_turn || noise(&s))
         {
             s.kind = SegmentKind::Straight;
             s.radius_m = None;
