@@ -3,6 +3,7 @@
 
 use crate::common::*;
 use ackertrack::course::{dist, ingest, polyline_length, IngestOptions, TraceFormat};
+use ackertrack::fit::circle::circumradius;
 use ackertrack::fit::{fit, FitOptions, SegmentKind, MIN_RADIUS_M};
 use geographiclib_rs::{Geodesic, InverseGeodesic};
 use polars::prelude::*;
@@ -75,20 +76,20 @@ fn f1() -> Vec<Circuit> {
         .collect()
 }
 
-/// The radius of the circle through three points.
-fn circumradius(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
-    let cross = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
-    dist(a, b) * dist(b, c) * dist(c, a) / (2.0 * cross.abs())
-}
-
-/// Two corners fitted as compounds (a tight arc, then a long gentle one) whose joint
-/// fit went wrong, each by its apex vertex. The Red Bull Ring's Remus hairpin is drawn
-/// by vertices 9–10 m apart, the tightest circle through three of them 9.8 m: the joint
-/// fit started from the split's own first arc fell into a valley where that arc touches
-/// no vertex and came out 4.5 m, fitting seven times worse than the 13 m pair it
-/// missed. Monaco's corner 1.48 km into the lap turns 36° at one vertex (13.8 m through
-/// it and its neighbours): the best pair from more guesses put a 7.3 m arc that nothing
-/// held ahead of a 190 m one, and the lap's loss rose from 3.1 to 4.7 MPG.
+/// Corners the fit made far tighter than their vertices draw them, each by its apex
+/// vertex. Two were fitted as compounds (a tight arc, then a long gentle one) whose
+/// joint fit went wrong. The Red Bull Ring's Remus hairpin is drawn by vertices 9–10 m
+/// apart, the tightest circle through three of them 9.8 m: the joint fit started from
+/// the split's own first arc fell into a valley where that arc touches no vertex and
+/// came out 4.5 m, fitting seven times worse than the 13 m pair it missed. Monaco's
+/// corner 1.48 km into the lap turns 36° at one vertex (13.8 m through it and its
+/// neighbours): the best pair from more guesses put a 7.3 m arc that nothing held
+/// ahead of a 190 m one, and the lap's loss rose from 3.1 to 4.7 MPG. The others are
+/// gentle bends of one vertex, 11–17°, between edges of 14–209 m, whose vertex lies
+/// near where its lines meet: the circle through it tangent to both came out 4–25 m
+/// (Imola 7.6 m, Kyalami 4.4 m, Estoril 10 m, Miami 25 m) where the vertices draw
+/// 250–610 m. A bend's circle may be no wider than one tangent to both its edges on
+/// them, which bounds the drawn circle for Imola and Kyalami.
 #[test]
 fn f1_corners_are_no_tighter_than_their_vertices_draw_them() {
     let bytes =
@@ -96,6 +97,10 @@ fn f1_corners_are_no_tighter_than_their_vertices_draw_them() {
     for (id, lon, lat) in [
         ("at-1969", 14.754075, 47.226242),
         ("mc-1929", 7.422253, 43.736779),
+        ("it-1953", 11.716291, 44.344060),
+        ("za-1961", 28.062503, -25.999461),
+        ("pt-1972", -9.395908, 38.746138),
+        ("us-2022", -80.242156, 25.955859),
     ] {
         let opts = IngestOptions {
             feature: Some(id.into()),
@@ -109,20 +114,34 @@ fn f1_corners_are_no_tighter_than_their_vertices_draw_them() {
             .unwrap();
         assert!(dist(pts[k], apex) < 0.1, "{id}: no vertex at the apex");
         let s_apex = polyline_length(&pts[..=k], false);
+        // Around the closed lap.
+        let n = pts.len();
+        let at = |i: usize| pts[i % n];
+        let k = k + n;
         // The tightest circle through three consecutive vertices about the apex.
-        let drawn = (k - 2..=k)
-            .map(|i| circumradius(pts[i], pts[i + 1], pts[i + 2]))
+        let drawn = (k - 1..=k + 1)
+            .map(|i| circumradius(at(i - 1), at(i), at(i + 1)))
             .fold(f64::INFINITY, f64::min);
+        // The widest circle tangent to the apex vertex's two edges on them.
+        let heading = |a: [f64; 2], b: [f64; 2]| (b[1] - a[1]).atan2(b[0] - a[0]);
+        let turn = heading(at(k), at(k + 1)) - heading(at(k - 1), at(k));
+        let half_tan = (0.5 * turn.sin().atan2(turn.cos())).abs().tan();
+        let on_edges = dist(at(k - 1), at(k)).min(dist(at(k), at(k + 1))) / half_tan;
         let tightest = fit(&course, &FitOptions::default())
             .segments
             .iter()
             .filter(|s| s.kind == SegmentKind::Arc)
-            .filter(|s| (s.start_m - 15.0..s.end_m + 15.0).contains(&s_apex))
+            .filter(|s| {
+                [s_apex, s_apex + course.length_m]
+                    .iter()
+                    .any(|q| (s.start_m - 15.0..s.end_m + 15.0).contains(q))
+            })
             .filter_map(|s| s.radius_m)
             .fold(f64::INFINITY, f64::min);
         assert!(
-            (0.75 * drawn..3.0 * drawn).contains(&tightest),
-            "{id}: tightest arc at the apex {tightest} m, its vertices draw {drawn} m"
+            (0.75 * drawn.min(on_edges)..3.0 * drawn).contains(&tightest),
+            "{id}: tightest arc at the apex {tightest} m, its vertices draw {drawn} m \
+             ({on_edges} m on its edges)"
         );
     }
 }

@@ -143,6 +143,13 @@ pub fn centroid(points: &[[f64; 2]]) -> [f64; 2] {
     ]
 }
 
+/// The radius of the circle through three points (infinite on a line). Noise ruins it
+/// as a fit; it serves as a bound: what a trace's vertices draw.
+pub fn circumradius(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
+    let cross = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+    dist(a, b) * dist(b, c) * dist(c, a) / (2.0 * cross.abs())
+}
+
 /// Taubin's algebraic circle fit (Chernov's formulation). `None` with fewer than three
 /// points or points on a line.
 pub fn taubin(points: &[[f64; 2]]) -> Option<([f64; 2], f64)> {

@@ -41,7 +41,11 @@
 //!    their centroid stands in ([`circle::tangent_through`]); where even that fails (a
 //!    turn of one vertex where both its lines meet, chords through it), a stand-in
 //!    radius, centred tangent to both lines on their corner, whose standard error is
-//!    the radius itself (`Circle::unfitted`). A vertex at the turn's
+//!    the radius itself (`Circle::unfitted`). On a hand trace a fitted circle its
+//!    vertices do not hold (standard error at least the radius) that is tighter than
+//!    any three consecutive vertices of the turn draw gives way to such a stand-in at
+//!    the drawn radius (`drawn_radius`): a bend of one vertex near its lines' corner
+//!    otherwise fits a circle of a few metres. A vertex at the turn's
 //!    edge that sits far off the circle belongs to the straight and is dropped. A turn
 //!    that two circles explain significantly better than one (a χ² test on the fall in
 //!    residuals, every vertex of the turn counted) is split, and each part may split
@@ -901,15 +905,37 @@ fn fit_measured(
                 .unwrap_or((c.centre, c.radius_m));
             circle = fit_circle(&pts, &tangents, refit).or(Some(c));
         }
+        // On a hand trace, a circle its vertices do not hold (its standard error at
+        // least its radius) and tighter than any three consecutive vertices of the turn
+        // draw is not the trace's: a bend of one vertex turning 12° between edges of 33
+        // and 209 m lay 4 cm from its lines' corner, and the circle through it tangent
+        // to both came out 7.6 m where the vertices draw 614 m (Imola). The stand-in
+        // below takes the drawn circle's radius. (A dense trace's consecutive vertices
+        // draw its noise, not its turns; a turn without both lines has no stand-in.)
+        let drawn = if measured || tangents.len() < 2 {
+            None
+        } else {
+            drawn_radius(&w.pts, ends[k])
+        };
+        let looser = drawn.filter(|&drawn_m| {
+            circle.is_some_and(|c| {
+                // (A circle through one vertex has no covariance: nothing holds it.)
+                c.radius_m < drawn_m && !(sigma * c.unit_covariance[2][2].sqrt() < c.radius_m)
+            })
+        });
+        let circle = circle.filter(|_| looser.is_none());
         // No circle fits: a turn drawn as one vertex where both its lines meet (a chord
         // through it on either side), which any radius whose tangent points lie on its
-        // edges draws. The start's radius stands in, at most the largest such radius
+        // edges draws. The start's radius (or the drawn circle's, where a fit was
+        // tighter) stands in, at most the largest such radius
         // ([`stand_in_max_radius`]), tangent to both lines so that the arc is centred on
         // their corner, and the segment says that nothing holds it (its standard error
         // is the radius itself).
         let circle = circle.unwrap_or_else(|| match tangents[..] {
             [en, ex] => {
-                let r = guess.1.min(stand_in_max_radius(&runs, k, &edge_len));
+                let r = looser
+                    .unwrap_or(guess.1)
+                    .min(stand_in_max_radius(&runs, k, &edge_len));
                 let centre = circle::tangent_centre(&en, &ex, r);
                 circle::Circle::unfitted(centre.unwrap_or(guess.0), r)
             }
@@ -2597,6 +2623,15 @@ fn stand_in_max_radius(runs: &[Run], k: usize, edge_len: &dyn Fn(usize) -> f64) 
     };
     let reach_m = reach(run.first - 1, shared_before).min(reach(run.last, shared_after));
     (reach_m / half_tan).max(MIN_RADIUS_M)
+}
+
+/// The tightest circle through three consecutive vertices centred on one of
+/// `ends`'s (`None` where none has a vertex on either side, or all three lie on a line).
+fn drawn_radius(pts: &[[f64; 2]], (first, last): (usize, usize)) -> Option<f64> {
+    (first.max(1)..=last.min(pts.len().saturating_sub(2)))
+        .map(|i| circle::circumradius(pts[i - 1], pts[i], pts[i + 1]))
+        .filter(|r| r.is_finite())
+        .min_by(f64::total_cmp)
 }
 
 /// A turn's circle from the heading change over its path: r ≈ path length / turn.

@@ -1364,3 +1364,56 @@ fn a_small_arc_its_vertices_do_not_hold_is_straight_on_a_hand_trace() {
         assert_eq!(merged.len(), 3, "{kept:?} merged: {merged:?}");
     }
 }
+
+#[test]
+fn a_gentle_bend_drawn_as_one_vertex_is_no_tighter_than_its_vertices_draw() {
+    // Imola's start line (`it-1953` of the F1 traces, in metres): a bend of 11° at one
+    // vertex, between edges of 33 and 209 m. The vertex lies 4 cm from where its lines
+    // meet, so the circle through it tangent to both is 7.6 m, and nothing holds that:
+    // the vertices draw 614 m (the circle through it and its neighbours), and a 330 m
+    // circle, tangent at the neighbouring vertex, misses it by 1.6 m.
+    let pts = vec![
+        [528.72, 363.27],
+        [247.80, 363.92],
+        [215.10, 364.36],
+        [11.12, 408.03],
+        [-61.68, 415.70],
+        [-104.10, 416.14],
+        [-316.93, 397.15],
+    ];
+    let drawn_m = circle::circumradius(pts[1], pts[2], pts[3]);
+    let heading = |a: [f64; 2], b: [f64; 2]| (b[1] - a[1]).atan2(b[0] - a[0]);
+    let turn = wrap(heading(pts[2], pts[3]) - heading(pts[1], pts[2])).abs();
+    // The largest circle tangent to both edges on them.
+    let on_edges_m = dist(pts[1], pts[2]) / (0.5 * turn).tan();
+    let c = course(pts.clone(), false);
+    let f = fit_at(&c, 1.0);
+    let (bend, off_m) = arc_nearest(&c, &f, pts[2]).expect("arcs");
+    assert!(off_m < 10.0, "{:#?}", f.segments);
+    let r = bend.radius_m.unwrap();
+    assert!(
+        r >= 0.99 * drawn_m.min(on_edges_m) && r <= drawn_m,
+        "{r} m where the vertices draw {drawn_m} m ({on_edges_m} m on its edges): {:#?}",
+        f.segments
+    );
+    assert!(bend.radius_se_m.unwrap() >= r, "held by nothing: {bend:?}");
+    // A corner whose vertex holds its radius keeps it (the circle through it and its
+    // neighbours is ten times as wide): one vertex at the apex of a 15 m circle turning
+    // 60° between the lines it is tangent to, edges of 150 m.
+    let (apex_r, half) = (15.0, 30f64.to_radians());
+    let inset = apex_r / half.cos() - apex_r;
+    let bisector = [(4.0 * half).cos(), (4.0 * half).sin()];
+    let out = [(2.0 * half).cos(), (2.0 * half).sin()];
+    let corner = vec![
+        [-300.0, 0.0],
+        [-150.0, 0.0],
+        [inset * bisector[0], inset * bisector[1]],
+        [150.0 * out[0], 150.0 * out[1]],
+        [300.0 * out[0], 300.0 * out[1]],
+    ];
+    let c = course(corner.clone(), false);
+    let f = fit_at(&c, 1.0);
+    let (apex, _) = arc_nearest(&c, &f, corner[2]).expect("arcs");
+    let r = apex.radius_m.unwrap();
+    assert!((r - apex_r).abs() < 1.0, "{apex:?}");
+}
