@@ -44,7 +44,7 @@ pub fn as_fitted(course: &Course, fitted: &FittedCourse) -> Course {
             g.kind == SegmentKind::Arc && [s, s + lap].iter().any(|&x| g.start_m < x && x < g.end_m)
         });
         let Some((c, r)) = on
-            .filter(|g| g.radius_se_m.zip(g.radius_m).is_some_and(|(se, r)| se < r))
+            .filter(|g| g.holds_radius())
             .and_then(|g| g.centre.zip(g.radius_m))
         else {
             continue;

@@ -132,6 +132,12 @@ impl Circle {
     pub fn is_unfitted(&self) -> bool {
         self.rms_m.is_nan()
     }
+
+    /// Whether its points hold its radius at `noise_m` of noise: the radius's standard
+    /// error is under the radius itself (false without a covariance).
+    pub fn holds_radius(&self, noise_m: f64) -> bool {
+        noise_m * self.unit_covariance[2][2].sqrt() < self.radius_m
+    }
 }
 
 /// The mean of some points (NaN for none).

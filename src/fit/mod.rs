@@ -180,6 +180,16 @@ pub struct Segment {
     pub rms_m: f64,
 }
 
+impl Segment {
+    /// Whether its vertices hold its radius: a standard error under the radius (false
+    /// for a straight, and for an arc with no standard error).
+    pub fn holds_radius(&self) -> bool {
+        self.radius_se_m
+            .zip(self.radius_m)
+            .is_some_and(|(se, r)| se < r)
+    }
+}
+
 /// A fitted course.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FittedCourse {
@@ -906,23 +916,16 @@ fn fit_measured(
             circle = fit_circle(&pts, &tangents, refit).or(Some(c));
         }
         // On a hand trace, a circle its vertices do not hold (its standard error at
-        // least its radius) and tighter than any three consecutive vertices of the turn
-        // draw is not the trace's: a bend of one vertex turning 12° between edges of 33
-        // and 209 m lay 4 cm from its lines' corner, and the circle through it tangent
-        // to both came out 7.6 m where the vertices draw 614 m (Imola). The stand-in
-        // below takes the drawn circle's radius. (A dense trace's consecutive vertices
-        // draw its noise, not its turns; a turn without both lines has no stand-in.)
-        let drawn = if measured || tangents.len() < 2 {
-            None
-        } else {
-            drawn_radius(&w.pts, ends[k])
-        };
-        let looser = drawn.filter(|&drawn_m| {
-            circle.is_some_and(|c| {
-                // (A circle through one vertex has no covariance: nothing holds it.)
-                c.radius_m < drawn_m && !(sigma * c.unit_covariance[2][2].sqrt() < c.radius_m)
-            })
-        });
+        // least its radius, or none: a circle through one vertex has no covariance)
+        // and tighter than any three consecutive vertices of the turn draw is not the
+        // trace's: a bend of one vertex turning 12° between edges of 33 and 209 m lay
+        // 4 cm from its lines' corner, and the circle through it tangent to both came
+        // out 7.6 m where the vertices draw 614 m (Imola). The stand-in below takes the
+        // drawn circle's radius. (A dense trace's consecutive vertices draw its noise,
+        // not its turns; a turn without both lines has no stand-in.)
+        let looser = circle
+            .filter(|c| !measured && tangents.len() == 2 && !c.holds_radius(sigma))
+            .and_then(|c| drawn_radius(&w.pts, ends[k]).filter(|&drawn_m| c.radius_m < drawn_m));
         let circle = circle.filter(|_| looser.is_none());
         // No circle fits: a turn drawn as one vertex where both its lines meet (a chord
         // through it on either side), which any radius whose tangent points lie on its
@@ -1578,9 +1581,8 @@ fn touching_refit(
     // radius to better than its own size (at 2 m of noise, halves of two or three
     // vertices otherwise came out at the search's 3 m floor).
     let n_points = points.len() + shared.len();
-    let se_m = sigma * fit.circle.unit_covariance[2][2].sqrt();
     if !within_noise(fit.rss, sigma, n_points.saturating_sub(1).max(1))
-        || !(se_m < fit.circle.radius_m)
+        || !fit.circle.holds_radius(sigma)
     {
         return None;
     }
@@ -2034,8 +2036,7 @@ fn merge_degenerate(raw: Vec<Segment>, options: &FitOptions, hand: bool) -> Vec<
             .turn_rad
             .abs()
             .max(s.length_m / s.radius_m.unwrap_or(f64::INFINITY));
-        hand && sweep_or_length < min_turn
-            && s.radius_se_m.zip(s.radius_m).is_none_or(|(se, r)| se >= r)
+        hand && sweep_or_length < min_turn && !s.holds_radius()
     };
     let mut out: Vec<Segment> = Vec::with_capacity(raw.len());
     for mut s in raw {
