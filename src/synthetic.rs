@@ -602,6 +602,81 @@ pub fn oracle_rows(c: &SyntheticCourse) -> Vec<(Option<f64>, f64)> {
     rows
 }
 
+/// How far from a true arc's middle a fitted arc's middle may lie to be that arc,
+/// found, metres: a third of the arc's length and 10 m more.
+fn match_tolerance_m(arc: &TrueArc) -> f64 {
+    0.35 * arc.radius_m * arc.turn_rad.abs() + 10.0
+}
+
+/// Which fitted arc, if any, is each true arc found as: `fitted` holds each fitted
+/// arc's middle and signed turn. A fitted arc turning the same way with its middle
+/// within [`match_tolerance_m`] of a true arc's is a candidate for it; each fitted arc
+/// is found as one true arc at most, and as many true arcs are found as can be (a
+/// maximum bipartite matching), the nearest pairs taken first. Matched greedily in the true arcs' order instead, a wide arc where the lap
+/// passes by a later turn took that turn's fitted arc before the turn was looked at.
+fn match_arcs(arcs: &[&TrueArc], fitted: &[([f64; 2], f64)]) -> Vec<Option<usize>> {
+    let candidates: Vec<Vec<usize>> = arcs
+        .iter()
+        .map(|arc| {
+            let d = |j: usize| crate::course::dist(fitted[j].0, arc.mid);
+            let mut c: Vec<usize> = (0..fitted.len())
+                .filter(|&j| {
+                    d(j) < match_tolerance_m(arc) && fitted[j].1.signum() == arc.turn_rad.signum()
+                })
+                .collect();
+            c.sort_by(|&x, &y| d(x).total_cmp(&d(y)));
+            c
+        })
+        .collect();
+    // `owner[j]`: the true arc fitted arc `j` is found as.
+    let mut owner: Vec<Option<usize>> = vec![None; fitted.len()];
+    fn augment(
+        a: usize,
+        candidates: &[Vec<usize>],
+        owner: &mut [Option<usize>],
+        seen: &mut [bool],
+    ) -> bool {
+        for &j in &candidates[a] {
+            if !seen[j] {
+                seen[j] = true;
+                if owner[j].is_none_or(|b| augment(b, candidates, owner, seen)) {
+                    owner[j] = Some(a);
+                    return true;
+                }
+            }
+        }
+        false
+    }
+    // Nearest pairs first, then augmenting paths for the true arcs left over: from any
+    // start, one pass over them gives a maximum matching.
+    let mut pairs: Vec<(f64, usize, usize)> = candidates
+        .iter()
+        .enumerate()
+        .flat_map(|(a, c)| {
+            c.iter()
+                .map(move |&j| (crate::course::dist(fitted[j].0, arcs[a].mid), a, j))
+        })
+        .collect();
+    pairs.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let mut taken = vec![false; arcs.len()];
+    for (_, a, j) in pairs {
+        if !taken[a] && owner[j].is_none() {
+            owner[j] = Some(a);
+            taken[a] = true;
+        }
+    }
+    for a in (0..arcs.len()).filter(|&a| !taken[a]) {
+        augment(a, &candidates, &mut owner, &mut vec![false; fitted.len()]);
+    }
+    let mut matched = vec![None; arcs.len()];
+    for (j, a) in owner.iter().enumerate() {
+        if let Some(a) = a {
+            matched[*a] = Some(j);
+        }
+    }
+    matched
+}
+
 /// How the synthetic courses are traced.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Tracing {
@@ -676,30 +751,22 @@ pub fn accuracy_of(courses: usize, noise_m: f64, seed: u64, tracing: Tracing) ->
             .filter(|(_, s)| s.kind == SegmentKind::Arc)
             .map(|(i, s)| (i, to_gen(course.point_at(0.5 * (s.start_m + s.end_m)))))
             .collect();
-        let mut used = vec![false; fitted_arcs.len()];
-        for arc in syn
+        let scored: Vec<&TrueArc> = syn
             .arcs
             .iter()
             .filter(|a| a.turn_rad.abs() >= 30f64.to_radians())
-        {
+            .collect();
+        let fitted_turns: Vec<([f64; 2], f64)> = fitted_arcs
+            .iter()
+            .map(|(i, m)| (*m, fitted.segments[*i].turn_rad))
+            .collect();
+        let matches = match_arcs(&scored, &fitted_turns);
+        for (arc, matched) in scored.iter().zip(matches) {
             arcs_total += 1;
             let resolved = !unresolved_half(&syn, arc.piece, noise_m);
             unresolved += usize::from(!resolved);
-            let tol = 0.35 * arc.radius_m * arc.turn_rad.abs() + 10.0;
-            let best = fitted_arcs
-                .iter()
-                .enumerate()
-                .filter(|(j, (i, m))| {
-                    !used[*j]
-                        && crate::course::dist(*m, arc.mid) < tol
-                        && fitted.segments[*i].turn_rad.signum() == arc.turn_rad.signum()
-                })
-                .min_by(|a, b| {
-                    crate::course::dist(a.1 .1, arc.mid)
-                        .total_cmp(&crate::course::dist(b.1 .1, arc.mid))
-                });
-            let Some((j, (i, _))) = best else { continue };
-            used[j] = true;
+            let Some(j) = matched else { continue };
+            let i = &fitted_arcs[j].0;
             found += 1;
             unresolved_found += usize::from(!resolved);
             let s = &fitted.segments[*i];
@@ -791,6 +858,29 @@ pub fn accuracy_of(courses: usize, noise_m: f64, seed: u64, tracing: Tracing) ->
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn each_true_arc_is_found_as_the_fitted_arc_nearest_it_that_no_other_needs() {
+        let arc = |piece: usize, mid: [f64; 2]| TrueArc {
+            piece,
+            radius_m: 100.0,
+            turn_rad: 1.0,
+            mid,
+        };
+        // Tolerance 45 m. A wide turn passes 30 m from a later turn drawn with its own
+        // arc 1 m off, and has an arc of its own 40 m off: taken in lap order, the wide
+        // turn took the later one's arc and left it unfound.
+        let (wide, later) = (arc(1, [0.0, 0.0]), arc(9, [30.0, 0.0]));
+        let fitted = [([31.0, 0.0], 0.9), ([-40.0, 0.0], 0.8)];
+        assert_eq!(match_arcs(&[&wide, &later], &fitted), [Some(1), Some(0)]);
+        // The nearest pair alone would leave the wide turn out: it has no other
+        // candidate, so the later turn takes its second nearest.
+        let fitted = [([20.0, 0.0], 0.9), ([70.0, 0.0], 0.8)];
+        assert_eq!(match_arcs(&[&wide, &later], &fitted), [Some(0), Some(1)]);
+        // A fitted arc turning the other way, or too far, is no candidate.
+        let fitted = [([1.0, 0.0], -0.9), ([46.0, 0.0], 0.9)];
+        assert_eq!(match_arcs(&[&wide], &fitted), [None]);
+    }
 
     #[test]
     fn laps_close_and_turn_once() {
