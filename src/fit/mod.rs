@@ -1050,11 +1050,28 @@ fn fit_measured(
         let (split, declined_var_m2) = if dense_transition {
             (None, 0.0)
         } else {
-            match split_sampled(&full_pts, entry, exit, &circle, sigma, split_points) {
+            match split_sampled(
+                &full_pts,
+                entry,
+                exit,
+                &circle,
+                sigma,
+                split_points,
+                SPLIT_DEPTH,
+                !measured,
+            ) {
                 (Some(parts), _) => (Some((parts, *range.start())), 0.0),
                 (None, full_declined) if pts.len() < full_pts.len() => {
-                    let (parts, declined) =
-                        split_sampled(&pts, entry, exit, &circle, sigma, split_points);
+                    let (parts, declined) = split_sampled(
+                        &pts,
+                        entry,
+                        exit,
+                        &circle,
+                        sigma,
+                        split_points,
+                        SPLIT_DEPTH,
+                        !measured,
+                    );
                     (parts.map(|p| (p, lo_idx)), declined.max(full_declined))
                 }
                 (None, full_declined) => (None, full_declined),
@@ -1855,7 +1872,21 @@ const SPLIT_POINTS: usize = 16;
 const MISFIT_SPLIT_POINTS: usize = 32;
 
 /// [`split_turn`] on at most about `points` of the turn's points, each part then
-/// refitted to all of its own points.
+/// refitted to all of its own points. On a hand trace (`hand`) each part is then split
+/// again on its own points, `depth` times at most; split again on the sample instead, a
+/// part keeps only the sample's resolution: a 43 m and 95 m compound of nine vertices,
+/// merged across a 43 m straight with the 164° turn after it into one run of 25, was
+/// split on every other vertex, which left it five, too few for a second split (at
+/// 0.5 m of noise its second radius shows by 96 noise variances). Over 1 200 synthetic
+/// laps (seeds 7, 11, 13, 17) the turns found rose from 98.40 / 95.19 / 88.81 % to
+/// 98.43 / 95.38 / 88.88 % at 0.5 / 1 / 2 m of noise, the phantoms from 8 / 41 / 105 to
+/// 8 / 46 / 114 and the mean of the median mileage errors went from 4.07 / 6.60 /
+/// 11.37 % to 4.08 / 6.63 / 11.35 % (over seeds 19 and 23: 98.01 / 94.91 / 88.93 → 98.07
+/// / 95.01 / 89.03 %, 3 / 20 / 60 → 3 / 18 / 60 phantoms, 4.67 / 6.01 / 12.19 → 4.61 /
+/// 6.01 / 12.21 %). A logged trace's turns are sampled as a matter of course, and there
+/// the same raised the median mileage error at 0.5 and 1 m of noise (laps logged every
+/// 5 m, seeds 7 and 11: 4.48 / 7.48 % to 4.86 / 7.85 %).
+#[allow(clippy::too_many_arguments)]
 fn split_sampled(
     pts: &[[f64; 2]],
     entry: Option<Line>,
@@ -1863,10 +1894,12 @@ fn split_sampled(
     one: &circle::Circle,
     sigma: f64,
     points: usize,
+    depth: usize,
+    hand: bool,
 ) -> (Option<Vec<Part>>, f64) {
     let stride = pts.len().div_ceil(points).max(1);
-    if stride == 1 {
-        return split_turn(pts, entry, exit, one, sigma, SPLIT_DEPTH);
+    if stride == 1 || depth == 0 {
+        return split_turn(pts, entry, exit, one, sigma, depth);
     }
     // A dense turn that one circle fits as well as noise allows has nothing for a split
     // to explain.
@@ -1874,34 +1907,49 @@ fn split_sampled(
         return (None, 0.0);
     }
     let sample: Vec<[f64; 2]> = pts.iter().step_by(stride).copied().collect();
-    let (parts, declined) = split_turn(&sample, entry, exit, one, sigma, SPLIT_DEPTH);
+    let sample_depth = if hand { 1 } else { depth };
+    let (parts, declined) = split_turn(&sample, entry, exit, one, sigma, sample_depth);
     let Some(parts) = parts else {
         return (None, declined);
     };
     let last = parts.len() - 1;
     let starts: Vec<usize> = parts.iter().map(|p| p.start * stride).collect();
-    let refitted = parts
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let end = if i == last { pts.len() } else { starts[i + 1] };
-            let own = &pts[starts[i]..end];
-            let lines: Vec<Line> = [(i == 0).then_some(entry), (i == last).then_some(exit)]
-                .into_iter()
-                .flatten()
-                .flatten()
-                .collect();
-            let circle =
-                fit_circle(own, &lines, (p.circle.centre, p.circle.radius_m)).unwrap_or(p.circle);
-            Part {
+    let mut out = Vec::with_capacity(parts.len());
+    for (i, p) in parts.iter().enumerate() {
+        let end = if i == last { pts.len() } else { starts[i + 1] };
+        let own = &pts[starts[i]..end];
+        let (line_in, line_out) = (entry.filter(|_| i == 0), exit.filter(|_| i == last));
+        let lines: Vec<Line> = [line_in, line_out].into_iter().flatten().collect();
+        let circle =
+            fit_circle(own, &lines, (p.circle.centre, p.circle.radius_m)).unwrap_or(p.circle);
+        let again = if hand {
+            split_sampled(
+                own,
+                line_in,
+                line_out,
+                &circle,
+                sigma,
+                points,
+                depth - 1,
+                hand,
+            )
+        } else {
+            (None, 0.0)
+        };
+        match again {
+            (Some(sub), _) => out.extend(sub.into_iter().map(|q| Part {
+                start: starts[i] + q.start,
+                ..q
+            })),
+            (None, declined) => out.push(Part {
                 start: starts[i],
                 count: own.len(),
                 circle,
-                ..*p
-            }
-        })
-        .collect();
-    (Some(refitted), declined)
+                model_var_m2: p.model_var_m2 + declined,
+            }),
+        }
+    }
+    (Some(out), declined)
 }
 
 /// Whether a residual sum of squares is what noise of `sigma` leaves over `dof` degrees

@@ -1417,3 +1417,57 @@ fn a_gentle_bend_drawn_as_one_vertex_is_no_tighter_than_its_vertices_draw() {
     let r = apex.radius_m.unwrap();
     assert!((r - apex_r).abs() < 1.0, "{apex:?}");
 }
+
+#[test]
+fn a_hand_traced_turn_split_on_a_sample_is_split_again_on_all_its_own_vertices() {
+    // A 43 m arc turning 68° (six vertices), a 95 m one turning 53° (four), a 43 m
+    // straight drawn as one edge, and a 32 m arc turning 164° (sixteen): one run of 27
+    // vertices, which the split searches on every other one.
+    let mut pts = Vec::new();
+    let (mut p, mut h) = ([0.0f64, 0.0], 0.0f64);
+    for (r, turn_deg, n) in [
+        (43.0, 68.0, 6),
+        (95.0, 53.0, 4),
+        (f64::INFINITY, 0.0, 1),
+        (32.0, 164.0, 16),
+    ] {
+        let (ds, dh) = if r == f64::INFINITY {
+            (43.0, 0.0)
+        } else {
+            let dh = f64::to_radians(turn_deg) / n as f64;
+            (r * dh, dh)
+        };
+        for _ in 0..n {
+            // Along the chord of each step.
+            let mid = h + 0.5 * dh;
+            let chord = if dh == 0.0 {
+                ds
+            } else {
+                2.0 * r * (0.5 * dh).sin()
+            };
+            p = [p[0] + chord * mid.cos(), p[1] + chord * mid.sin()];
+            h += dh;
+            pts.push(p);
+        }
+    }
+    assert_eq!(pts.len(), 27);
+    let start = circle::taubin(&pts).unwrap();
+    let one = circle::geometric(&pts, &[], start).unwrap();
+    let radii = |hand: bool| -> Vec<f64> {
+        let (parts, _) =
+            split_sampled(&pts, None, None, &one, 0.5, SPLIT_POINTS, SPLIT_DEPTH, hand);
+        parts.unwrap().iter().map(|q| q.circle.radius_m).collect()
+    };
+    let near = |radii: &[f64], r: f64| radii.iter().any(|x| (x - r).abs() < 0.1 * r);
+    let hand = radii(true);
+    assert!(
+        near(&hand, 43.0) && near(&hand, 95.0) && near(&hand, 32.0),
+        "{hand:?}"
+    );
+    // On the sample alone the compound keeps one circle.
+    let sampled = radii(false);
+    assert!(
+        !(near(&sampled, 43.0) && near(&sampled, 95.0)),
+        "{sampled:?}"
+    );
+}
