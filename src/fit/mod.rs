@@ -57,8 +57,10 @@
 //!    an arc (`pair_split`). A turn split in two is then refitted as one compound
 //!    curve: two arcs tangent to each other where they meet and each to its own line,
 //!    three parameters in all ([`twoarc`]), kept when it fits as well as the noise
-//!    allows (`join_pairs`). A dense trace's turn is searched on about 16 of its points
-//!    (each part then refitted to all of its own), and only when one circle misses by more than
+//!    allows (`join_pairs`). A turn of many vertices is searched on about 16 of its points
+//!    (each part then refitted to all of its own; on a hand trace, where only turns merged
+//!    into one run have so many, each part is then split again on all of its own, so a
+//!    compound in such a run keeps its resolution: `split_sampled`), and only when one circle misses by more than
 //!    the noise allows, and not when clothoid transitions passed their test and fit within
 //!    the noise; where they passed but miss by more (a corner that tightens), on about 32. The
 //!    radius's standard error comes from the fit's covariance, scaled by the larger of
