@@ -1049,11 +1049,9 @@ fn fit_measured(
         } else {
             SPLIT_POINTS
         };
-        let (split, declined_var_m2) = if dense_transition {
-            (None, 0.0)
-        } else {
-            match split_sampled(
-                &full_pts,
+        let split_on = |p: &[[f64; 2]]| {
+            split_sampled(
+                p,
                 entry,
                 exit,
                 &circle,
@@ -1061,19 +1059,15 @@ fn fit_measured(
                 split_points,
                 SPLIT_DEPTH,
                 !measured,
-            ) {
+            )
+        };
+        let (split, declined_var_m2) = if dense_transition {
+            (None, 0.0)
+        } else {
+            match split_on(&full_pts) {
                 (Some(parts), _) => (Some((parts, *range.start())), 0.0),
                 (None, full_declined) if pts.len() < full_pts.len() => {
-                    let (parts, declined) = split_sampled(
-                        &pts,
-                        entry,
-                        exit,
-                        &circle,
-                        sigma,
-                        split_points,
-                        SPLIT_DEPTH,
-                        !measured,
-                    );
+                    let (parts, declined) = split_on(&pts);
                     (parts.map(|p| (p, lo_idx)), declined.max(full_declined))
                 }
                 (None, full_declined) => (None, full_declined),
