@@ -1877,9 +1877,9 @@ const MISFIT_SPLIT_POINTS: usize = 32;
 /// laps (seeds 7, 11, 13, 17) the turns found rose from 98.40 / 95.19 / 88.81 % to
 /// 98.43 / 95.38 / 88.88 % at 0.5 / 1 / 2 m of noise, the phantoms from 8 / 41 / 105 to
 /// 8 / 46 / 114 and the mean of the median mileage errors went from 4.07 / 6.60 /
-/// 11.37 % to 4.08 / 6.63 / 11.35 % (over seeds 19 and 23: 98.01 / 94.91 / 88.93 → 98.07
-/// / 95.01 / 89.03 %, 3 / 20 / 60 → 3 / 18 / 60 phantoms, 4.67 / 6.01 / 12.19 → 4.61 /
-/// 6.01 / 12.21 %). A logged trace's turns are sampled as a matter of course, and there
+/// 11.37 % to 4.08 / 6.63 / 11.35 % (over seeds 19, 23, 29 and 31: 98.26 / 94.96 / 88.45
+/// → 98.30 / 95.06 / 88.57 %, 7 / 32 / 110 → 7 / 35 / 115 phantoms, 4.47 / 6.62 / 12.27 →
+/// 4.44 / 6.62 / 12.17 %). A logged trace's turns are sampled as a matter of course, and there
 /// the same raised the median mileage error at 0.5 and 1 m of noise (laps logged every
 /// 5 m, seeds 7 and 11: 4.48 / 7.48 % to 4.86 / 7.85 %).
 #[allow(clippy::too_many_arguments)]
