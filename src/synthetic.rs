@@ -603,7 +603,7 @@ pub fn oracle_rows(c: &SyntheticCourse) -> Vec<(Option<f64>, f64)> {
 }
 
 /// How far from a true arc's middle a fitted arc's middle may lie to be that arc,
-/// found, metres: a third of the arc's length and 10 m more.
+/// found, metres: 0.35 of the arc's length, and 10 m more.
 fn match_tolerance_m(arc: &TrueArc) -> f64 {
     0.35 * arc.radius_m * arc.turn_rad.abs() + 10.0
 }
@@ -612,19 +612,22 @@ fn match_tolerance_m(arc: &TrueArc) -> f64 {
 /// arc's middle and signed turn. A fitted arc turning the same way with its middle
 /// within [`match_tolerance_m`] of a true arc's is a candidate for it; each fitted arc
 /// is found as one true arc at most, and as many true arcs are found as can be (a
-/// maximum bipartite matching), the nearest pairs taken first. Matched greedily in the true arcs' order instead, a wide arc where the lap
-/// passes by a later turn took that turn's fitted arc before the turn was looked at.
+/// maximum bipartite matching), the nearest pairs taken first. Matched greedily in the
+/// true arcs' order instead, a wide arc where the lap passes by a later turn took that
+/// turn's fitted arc before the turn was looked at.
 fn match_arcs(arcs: &[&TrueArc], fitted: &[([f64; 2], f64)]) -> Vec<Option<usize>> {
-    let candidates: Vec<Vec<usize>> = arcs
+    // Each true arc's candidates, nearest first: (distance, fitted arc).
+    let candidates: Vec<Vec<(f64, usize)>> = arcs
         .iter()
         .map(|arc| {
-            let d = |j: usize| crate::course::dist(fitted[j].0, arc.mid);
-            let mut c: Vec<usize> = (0..fitted.len())
-                .filter(|&j| {
-                    d(j) < match_tolerance_m(arc) && fitted[j].1.signum() == arc.turn_rad.signum()
-                })
+            let mut c: Vec<(f64, usize)> = fitted
+                .iter()
+                .enumerate()
+                .filter(|(_, (_, turn_rad))| turn_rad.signum() == arc.turn_rad.signum())
+                .map(|(j, (mid, _))| (crate::course::dist(*mid, arc.mid), j))
+                .filter(|&(d, _)| d < match_tolerance_m(arc))
                 .collect();
-            c.sort_by(|&x, &y| d(x).total_cmp(&d(y)));
+            c.sort_by(|x, y| x.0.total_cmp(&y.0));
             c
         })
         .collect();
@@ -632,11 +635,11 @@ fn match_arcs(arcs: &[&TrueArc], fitted: &[([f64; 2], f64)]) -> Vec<Option<usize
     let mut owner: Vec<Option<usize>> = vec![None; fitted.len()];
     fn augment(
         a: usize,
-        candidates: &[Vec<usize>],
+        candidates: &[Vec<(f64, usize)>],
         owner: &mut [Option<usize>],
         seen: &mut [bool],
     ) -> bool {
-        for &j in &candidates[a] {
+        for &(_, j) in &candidates[a] {
             if !seen[j] {
                 seen[j] = true;
                 if owner[j].is_none_or(|b| augment(b, candidates, owner, seen)) {
@@ -652,10 +655,7 @@ fn match_arcs(arcs: &[&TrueArc], fitted: &[([f64; 2], f64)]) -> Vec<Option<usize
     let mut pairs: Vec<(f64, usize, usize)> = candidates
         .iter()
         .enumerate()
-        .flat_map(|(a, c)| {
-            c.iter()
-                .map(move |&j| (crate::course::dist(fitted[j].0, arcs[a].mid), a, j))
-        })
+        .flat_map(|(a, c)| c.iter().map(move |&(d, j)| (d, a, j)))
         .collect();
     pairs.sort_by(|x, y| x.0.total_cmp(&y.0));
     let mut taken = vec![false; arcs.len()];

@@ -1422,29 +1422,24 @@ fn a_gentle_bend_drawn_as_one_vertex_is_no_tighter_than_its_vertices_draw() {
 fn a_hand_traced_turn_split_on_a_sample_is_split_again_on_all_its_own_vertices() {
     // A 43 m arc turning 68° (six vertices), a 95 m one turning 53° (four), a 43 m
     // straight drawn as one edge, and a 32 m arc turning 164° (sixteen): one run of 27
-    // vertices, which the split searches on every other one.
+    // vertices, which the split searches on every other one. Each piece is (radius, or
+    // a straight's length, turn, vertices), each vertex a chord further on.
     let mut pts = Vec::new();
     let (mut p, mut h) = ([0.0f64, 0.0], 0.0f64);
     for (r, turn_deg, n) in [
         (43.0, 68.0, 6),
         (95.0, 53.0, 4),
-        (f64::INFINITY, 0.0, 1),
+        (43.0, 0.0, 1),
         (32.0, 164.0, 16),
     ] {
-        let (ds, dh) = if r == f64::INFINITY {
-            (43.0, 0.0)
+        let dh = f64::to_radians(turn_deg) / n as f64;
+        let chord = if dh == 0.0 {
+            r
         } else {
-            let dh = f64::to_radians(turn_deg) / n as f64;
-            (r * dh, dh)
+            2.0 * r * (0.5 * dh).sin()
         };
         for _ in 0..n {
-            // Along the chord of each step.
             let mid = h + 0.5 * dh;
-            let chord = if dh == 0.0 {
-                ds
-            } else {
-                2.0 * r * (0.5 * dh).sin()
-            };
             p = [p[0] + chord * mid.cos(), p[1] + chord * mid.sin()];
             h += dh;
             pts.push(p);
