@@ -60,9 +60,10 @@
 //!    allows (`join_pairs`). A turn of many vertices is searched on about 16 of its points
 //!    (each part then refitted to all of its own; on a hand trace, where only turns merged
 //!    into one run have so many, each part is then split again on all of its own, so a
-//!    compound in such a run keeps its resolution: `split_sampled`), and only when one circle misses by more than
-//!    the noise allows, and not when clothoid transitions passed their test and fit within
-//!    the noise; where they passed but miss by more (a corner that tightens), on about 32. The
+//!    compound in such a run keeps its resolution: `split_sampled`), and only when one
+//!    circle misses by more than the noise allows, and not when clothoid transitions
+//!    passed their test and fit within the noise; where they passed but miss by more (a
+//!    corner that tightens), on about 32. The
 //!    radius's standard error comes from the fit's covariance, scaled by the larger of
 //!    the arc's own scatter and the lap's pooled residual noise, plus
 //!    the variance of the choices the trace cannot settle: whether to split (and
@@ -1879,9 +1880,9 @@ const MISFIT_SPLIT_POINTS: usize = 32;
 /// 8 / 46 / 114 and the mean of the median mileage errors went from 4.07 / 6.60 /
 /// 11.37 % to 4.08 / 6.63 / 11.35 % (over seeds 19, 23, 29 and 31: 98.26 / 94.96 / 88.45
 /// → 98.30 / 95.06 / 88.57 %, 7 / 32 / 110 → 7 / 35 / 115 phantoms, 4.47 / 6.62 / 12.27 →
-/// 4.44 / 6.62 / 12.17 %). A logged trace's turns are sampled as a matter of course, and there
-/// the same raised the median mileage error at 0.5 and 1 m of noise (laps logged every
-/// 5 m, seeds 7 and 11: 4.48 / 7.48 % to 4.86 / 7.85 %).
+/// 4.44 / 6.62 / 12.17 %). A logged trace's turns are sampled as a matter of course,
+/// and there the same raised the median mileage error at 0.5 and 1 m of noise (laps
+/// logged every 5 m, seeds 7 and 11: 4.48 / 7.48 % to 4.86 / 7.85 %).
 #[allow(clippy::too_many_arguments)]
 fn split_sampled(
     pts: &[[f64; 2]],
