@@ -1430,6 +1430,16 @@ const TOUCHING_MAX_POINTS: usize = 3;
 /// 4.69 / 6.98 / 12.52 % to 4.65 / 7.07 / 12.51 %), the turns found and the phantoms
 /// within two of where they were. `chords[j]` holds the own vertices of line `j` where
 /// it is a chord through its turns' end vertices; `sigma` is the vertices' noise.
+///
+/// Both halves are not refitted at once. Fitting every chicane whose halves meet as two
+/// touching circles, each tangent to its own straight, each vertex measured from the
+/// nearest point of that path (three parameters, Nelder–Mead from a grid of both radii),
+/// and keeping it where it fitted within noise and held both radii, left the turns found
+/// over 600 laps (seeds 7 and 11) at 98.57 / 95.55 / 88.59 % against 98.57 / 95.51 /
+/// 88.63 % at 0.5 / 1 / 2 m of noise, the phantoms as they were and the p90 radius error
+/// at 24.43 / 39.13 / 56.59 % against 24.35 / 38.81 / 56.59 %, in twice the time. On
+/// the miss it was aimed at (seed 7, lap 9, 1 m: halves of 27 and 41 m drawn with two
+/// vertices and one, between straights of 332 and 101 m) it fitted 288 m and 1.4 m.
 fn touch_chicane_halves(arcs: &mut [ArcFit], c: &Turns, chords: &[Option<Vec<usize>>], sigma: f64) {
     let n = c.runs.len();
     if n < 2 {
