@@ -76,7 +76,8 @@
 //!    interval. Which vertices an arc gets, and whether its
 //!    turn splits, hang on a vertex or two, and the analytic error holds them fixed
 //!    (traces of more than [`BOOTSTRAP_MAX_VERTICES`] are not refitted).
-//! 5. **Extents.** An arc runs between its tangent points on the neighbouring lines (or
+//! 5. **Extents.** An arc runs between its tangent points on the neighbouring lines
+//!    (where it heads along one whose few vertices put its centre beyond it: `arc_end_at`; or
 //!    the middle of the edge to a neighbouring arc); straights fill the rest, so the
 //!    segments' lengths add up to the course length exactly. On a hand trace a turn's
 //!    arcs are then shortened, about their middles, until together they turn (length
@@ -877,7 +878,7 @@ fn fit_measured(
         // and the fit from there stayed a 3.2 m circle 1.9 m rms off them (at 0.5 m of
         // noise), which turned the lap the wrong way by 66°; the fit from the path found
         // 12.7 m.
-        let inside = |c: &circle::Circle| inside_its_lines(c, &tangents);
+        let inside = |c: &circle::Circle| inside_its_lines(c, &tangents, sigma);
         let through_centroid = || match tangents[..] {
             [en, ex] => circle::tangent_through(&en, &ex, circle::centroid(&pts)),
             _ => None,
@@ -953,12 +954,12 @@ fn fit_measured(
         let lo_edge = first.saturating_sub(3);
         let hi_edge = (last + 3).min(w.pts.len() - 1);
         let start_of = |c: &circle::Circle| match &entry {
-            Some(l) => w.project(l.foot(c.centre), lo_edge, last + 1),
+            Some(l) => w.project(arc_end_at(c, l), lo_edge, last + 1),
             None if first > 0 => 0.5 * (w.s[first - 1] + w.s[first]),
             None => 0.0,
         };
         let end_of = |c: &circle::Circle| match &exit {
-            Some(l) => w.project(l.foot(c.centre), first, hi_edge),
+            Some(l) => w.project(arc_end_at(c, l), first, hi_edge),
             None if last + 1 < w.pts.len() => 0.5 * (w.s[last] + w.s[last + 1]),
             None => w.length_m,
         };
@@ -2062,15 +2063,50 @@ fn split_turn(
     (Some(parts), 0.0)
 }
 
-/// Whether a circle's centre lies on the turn's side of each line it is held tangent to
-/// (the side its normal points to). A fit that converged beyond a line, to a circle
-/// that would turn the other way, is no fit of the turn: over 300 synthetic laps at
-/// 2 m of noise, keeping such fits raised the median mileage error from 11.9 % to 12.3 %.
-fn inside_its_lines(c: &circle::Circle, lines: &[Line]) -> bool {
-    lines
-        .iter()
-        .all(|l| l.n[0] * c.centre[0] + l.n[1] * c.centre[1] - l.d > 0.0)
+/// Where an arc of circle `c` ends at line `l` (normal towards the turn's centre): its
+/// tangent point, the foot of the centre on the line, while the centre lies on the
+/// turn's side of it; else the point of the circle where a turn along it heads along
+/// the line. [`inside_its_lines`] lets a centre lie beyond a line its vertices barely
+/// hold, and the centre's foot then lies on the far side of the centre from the arc: a
+/// 41 m arc ending there vanished into the straights (the lap of the test
+/// `a_circle_beyond_a_line_its_trace_barely_holds_is_kept_…`).
+fn arc_end_at(c: &circle::Circle, l: &Line) -> [f64; 2] {
+    if l.n[0] * c.centre[0] + l.n[1] * c.centre[1] - l.d > 0.0 {
+        l.foot(c.centre)
+    } else {
+        [
+            c.centre[0] - c.radius_m * l.n[0],
+            c.centre[1] - c.radius_m * l.n[1],
+        ]
+    }
 }
+
+/// Whether a circle's centre lies on the turn's side of each line it is held tangent to
+/// (the side its normal points to), give or take [`INSIDE_SDS`] deviations of the
+/// line's offset where the circle meets it (`σ/√weight`). A fit that converged beyond a
+/// line, to a circle that would turn the other way, is no fit of the turn: over 300
+/// synthetic laps at 2 m of noise, keeping such fits raised the median mileage error
+/// from 11.9 % to 12.3 %. But a line fitted to a few vertices bunched far from the turn
+/// is known to tens of metres there: a 41 m circle its eight vertices fitted to 0.86 m
+/// had its centre 31 m beyond an exit line held with weight 0.015 (16 m of offset
+/// deviation at 2 m of noise), and a 15 m stand-in took the turn. With the allowance
+/// (and arcs ending where [`arc_end_at`] says), over 1 200 synthetic laps (seeds 7, 11,
+/// 13, 17) the turns missed went from 158 / 473 / 1129 to 158 / 474 / 1119 at
+/// 0.5 / 1 / 2 m of noise, the phantoms from 8 / 46 / 114 to 8 / 46 / 110 (on straights
+/// 2 / 5 / 19 to 2 / 5 / 15) and the median mileage error from 4.08 / 6.63 / 11.35 % to
+/// 4.08 / 6.63 / 10.98 %; held out (seeds 19, 23, 29, 31), 176 / 508 / 1165 to
+/// 176 / 506 / 1158 missed, 7 / 35 / 115 to 7 / 34 / 114 phantoms, 4.44 / 6.62 / 12.17 %
+/// to 4.44 / 6.62 / 12.27 %. Logged laps (a vertex every 5 m, seeds 7 and 11) are as
+/// they were but for a median interval width at 2 m, 183.02 → 183.06 %.
+fn inside_its_lines(c: &circle::Circle, lines: &[Line], sigma: f64) -> bool {
+    lines.iter().all(|l| {
+        l.n[0] * c.centre[0] + l.n[1] * c.centre[1] - l.d > -INSIDE_SDS * sigma / l.weight.sqrt()
+    })
+}
+
+/// Deviations of a line's offset a fitted circle's centre may lie beyond it
+/// ([`inside_its_lines`]).
+const INSIDE_SDS: f64 = 3.0;
 
 /// An arc squeezed to almost nothing by its neighbours (under a metre, or turning less
 /// than half the minimum turn between its tangent points) is no turn: it becomes part

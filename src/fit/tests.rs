@@ -1466,3 +1466,71 @@ fn a_hand_traced_turn_split_on_a_sample_is_split_again_on_all_its_own_vertices()
         "{sampled:?}"
     );
 }
+
+/// A synthetic lap at 2 m of noise (seed 7, lap 152 of `fit-accuracy`), its vertices to
+/// the centimetre: a 41 m arc turning 84° drawn by eight vertices, between a straight of
+/// two vertices and one drawn as a single 239 m chord. The exit line, fitted to the
+/// next straight's vertices bunched at its far end, passes 74 m from the turn's last
+/// vertex and is held with a weight of 0.015; the circle the vertices fit (41.1 m,
+/// 0.86 m rms) has its centre 31 m beyond it. That circle was rejected as outside its
+/// lines, and a 15 m stand-in took the turn.
+const WEAK_EXIT_LINE_LAP: [[f64; 2]; 42] = [
+    [1.55, 0.34],
+    [168.30, 4.20],
+    [385.41, -0.23],
+    [494.23, 0.31],
+    [495.85, 1.59],
+    [505.23, 3.44],
+    [505.98, 7.45],
+    [508.39, 16.60],
+    [510.30, 15.29],
+    [527.92, 173.31],
+    [536.50, 248.59],
+    [537.23, 264.93],
+    [537.92, 272.80],
+    [535.39, 288.01],
+    [534.57, 291.31],
+    [526.91, 299.29],
+    [519.38, 307.48],
+    [512.38, 310.00],
+    [507.96, 314.00],
+    [502.42, 312.55],
+    [263.43, 307.68],
+    [256.36, 307.43],
+    [245.35, 309.30],
+    [236.88, 311.32],
+    [224.89, 318.76],
+    [214.07, 325.88],
+    [212.46, 325.23],
+    [206.95, 324.53],
+    [159.56, 322.20],
+    [154.14, 318.71],
+    [140.02, 314.47],
+    [130.05, 302.73],
+    [116.30, 299.23],
+    [-5.70, 70.28],
+    [-25.46, 33.26],
+    [-24.29, 27.75],
+    [-26.86, 20.37],
+    [-21.85, 14.70],
+    [-18.64, 10.20],
+    [-18.16, 8.04],
+    [-8.93, 3.12],
+    [-5.55, 1.99],
+];
+
+#[test]
+fn a_circle_beyond_a_line_its_trace_barely_holds_is_kept_and_ends_where_it_runs_parallel_to_it() {
+    let c = course(WEAK_EXIT_LINE_LAP.to_vec(), true);
+    let f = fit_at(&c, 2.0);
+    // The true arc's middle, 42° round it (the benchmark finds it within 31 m).
+    let (arc, off) = arc_nearest(&c, &f, [527.8, 299.7]).expect("arcs");
+    let r = arc.radius_m.expect("an arc has a radius");
+    assert!(
+        off < 15.0 && (r - 41.17).abs() < 0.15 * 41.17,
+        "{arc:?} {off} m off"
+    );
+    assert!(arc.holds_radius(), "{arc:?}");
+    // It turns most of its 84° (its extent at the weak line is where it heads along it).
+    assert!(arc.turn_rad.to_degrees() > 60.0, "{arc:?}");
+}
