@@ -77,11 +77,12 @@
 //!    turn splits, hang on a vertex or two, and the analytic error holds them fixed
 //!    (traces of more than [`BOOTSTRAP_MAX_VERTICES`] are not refitted).
 //! 5. **Extents.** An arc runs between its tangent points on the neighbouring lines
-//!    (where it heads along one whose few vertices put its centre beyond it: `arc_end_at`; or
-//!    the middle of the edge to a neighbouring arc); straights fill the rest, so the
-//!    segments' lengths add up to the course length exactly. On a hand trace a turn's
-//!    arcs are then shortened, about their middles, until together they turn (length
-//!    over radius) no further than the turn's lines deflect (`clip_to_deflection`).
+//!    (where it heads along a line whose few vertices put its centre beyond it,
+//!    `arc_end_at`; or the middle of the edge to a neighbouring arc); straights fill the
+//!    rest, so the segments' lengths add up to the course length exactly. On a hand
+//!    trace a turn's arcs are then shortened, about their middles, until together they
+//!    turn (length over radius) no further than the turn's lines deflect
+//!    (`clip_to_deflection`).
 //!    An arc left under a metre long or turning under half `min_turn_deg`, or on a hand
 //!    trace under `min_turn_deg` with a radius its vertices do not hold (standard error
 //!    at least the radius), joins the straights (`merge_degenerate`).
