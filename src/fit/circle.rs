@@ -30,9 +30,14 @@ impl Line {
         Self { weight, ..self }
     }
 
+    /// Signed distance of `q` from the line, positive on its normal's side.
+    pub fn offset(&self, q: [f64; 2]) -> f64 {
+        self.n[0] * q[0] + self.n[1] * q[1] - self.d
+    }
+
     /// The foot of `q` on the line: its nearest point.
     pub fn foot(&self, q: [f64; 2]) -> [f64; 2] {
-        let e = self.n[0] * q[0] + self.n[1] * q[1] - self.d;
+        let e = self.offset(q);
         [q[0] - e * self.n[0], q[1] - e * self.n[1]]
     }
 }
@@ -208,7 +213,7 @@ pub fn taubin(points: &[[f64; 2]]) -> Option<([f64; 2], f64)> {
 /// What [`geometric`] minimises for a circle of `centre` and `radius_m`: the squared
 /// distances of the points from it, and each line's weighted squared gap to it.
 pub fn misfit(points: &[[f64; 2]], lines: &[Line], centre: [f64; 2], radius_m: f64) -> f64 {
-    let gap = |l: &Line| l.n[0] * centre[0] + l.n[1] * centre[1] - l.d - radius_m;
+    let gap = |l: &Line| l.offset(centre) - radius_m;
     points
         .iter()
         .map(|q| (dist(*q, centre) - radius_m).powi(2))
@@ -249,7 +254,7 @@ pub fn geometric(points: &[[f64; 2]], lines: &[Line], start: ([f64; 2], f64)) ->
             let w = l.weight.sqrt();
             add(
                 [w * l.n[0], w * l.n[1], -w],
-                w * (l.n[0] * p[0] + l.n[1] * p[1] - l.d - p[2]),
+                w * (l.offset([p[0], p[1]]) - p[2]),
             );
         }
         let mut improved = false;

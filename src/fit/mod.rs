@@ -2072,7 +2072,7 @@ fn split_turn(
 /// 41 m arc ending there vanished into the straights (the lap of the test
 /// `a_circle_beyond_a_line_its_trace_barely_holds_is_kept_…`).
 fn arc_end_at(c: &circle::Circle, l: &Line) -> [f64; 2] {
-    if l.n[0] * c.centre[0] + l.n[1] * c.centre[1] - l.d > 0.0 {
+    if l.offset(c.centre) > 0.0 {
         l.foot(c.centre)
     } else {
         [
@@ -2100,9 +2100,9 @@ fn arc_end_at(c: &circle::Circle, l: &Line) -> [f64; 2] {
 /// to 4.44 / 6.62 / 12.27 %. Logged laps (a vertex every 5 m, seeds 7 and 11) are as
 /// they were but for a median interval width at 2 m, 183.02 → 183.06 %.
 fn inside_its_lines(c: &circle::Circle, lines: &[Line], sigma: f64) -> bool {
-    lines.iter().all(|l| {
-        l.n[0] * c.centre[0] + l.n[1] * c.centre[1] - l.d > -INSIDE_SDS * sigma / l.weight.sqrt()
-    })
+    lines
+        .iter()
+        .all(|l| l.offset(c.centre) > -INSIDE_SDS * sigma / l.weight.sqrt())
 }
 
 /// Deviations of a line's offset a fitted circle's centre may lie beyond it
