@@ -458,6 +458,10 @@ pub struct Accuracy {
     pub oracle_err: (f64, f64),
     /// Share of found arcs whose 95 % interval holds the true radius.
     pub se_coverage: f64,
+    /// The found arcs by how many traced vertices lie on the true arc (at most one, two,
+    /// three, four or more): how many, and of them the shares whose 95 % interval holds
+    /// the true radius and whose fitted radius is under it.
+    pub by_vertices: [VertexClass; 4],
     /// Median over courses of |mileage loss from the fit − from the truth| / truth.
     pub mileage_err_median: f64,
     /// The same for the oracle's weights ([`oracle_rows`]).
@@ -466,6 +470,17 @@ pub struct Accuracy {
     pub mileage_interval_coverage: f64,
     /// Median over courses of the mileage interval's width over the fitted loss.
     pub mileage_interval_width: f64,
+}
+
+/// Found arcs of one vertex count ([`Accuracy::by_vertices`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct VertexClass {
+    /// Found arcs in the class.
+    pub arcs: usize,
+    /// Share whose 95 % interval holds the true radius.
+    pub coverage: f64,
+    /// Share fitted tighter than the truth.
+    pub tighter: f64,
 }
 
 /// How a fitted arc with no true curve near its middle lies ([`phantom`]).
@@ -719,6 +734,8 @@ pub fn accuracy_of(courses: usize, noise_m: f64, seed: u64, tracing: Tracing) ->
     let (mut unresolved, mut unresolved_found) = (0usize, 0usize);
     let (mut mileage_errs, mut interval_hits, mut widths) = (Vec::new(), 0usize, Vec::new());
     let mut oracle_mileage_errs = Vec::new();
+    // Per vertex class: found, covered, tighter.
+    let mut classes = [[0usize; 3]; 4];
     for k in 0..courses {
         let pieces = random_pieces(&mut rng);
         let syn = match tracing {
@@ -773,11 +790,15 @@ pub fn accuracy_of(courses: usize, noise_m: f64, seed: u64, tracing: Tracing) ->
             let r = s.radius_m.expect("arcs have a radius");
             let err = (r - arc.radius_m).abs() / arc.radius_m;
             errs.push(err);
-            if let Some(se) = s.radius_se_m {
-                if (r - arc.radius_m).abs() <= 1.96 * se {
-                    covered += 1;
-                }
-            }
+            let holds = s
+                .radius_se_m
+                .is_some_and(|se| (r - arc.radius_m).abs() <= 1.96 * se);
+            covered += usize::from(holds);
+            let on_arc = syn.trace_piece.iter().filter(|&&p| p == arc.piece).count();
+            let class = &mut classes[on_arc.clamp(1, 4) - 1];
+            class[0] += 1;
+            class[1] += usize::from(holds);
+            class[2] += usize::from(r < arc.radius_m);
             if let Some(c) = oracle_circle(&syn, arc.piece) {
                 common_ours.push(err);
                 common_oracle.push((c.radius_m - arc.radius_m).abs() / arc.radius_m);
@@ -848,6 +869,11 @@ pub fn accuracy_of(courses: usize, noise_m: f64, seed: u64, tracing: Tracing) ->
             quantile(&mut common_oracle, 0.9),
         ),
         se_coverage: covered as f64 / found.max(1) as f64,
+        by_vertices: classes.map(|[n, held, tighter]| VertexClass {
+            arcs: n,
+            coverage: held as f64 / n.max(1) as f64,
+            tighter: tighter as f64 / n.max(1) as f64,
+        }),
         mileage_err_median: quantile(&mut mileage_errs, 0.5),
         oracle_mileage_err_median: quantile(&mut oracle_mileage_errs, 0.5),
         mileage_interval_coverage: interval_hits as f64 / n_mileage as f64,

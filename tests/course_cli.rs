@@ -611,6 +611,16 @@ fn synthetic_accuracy_holds_its_measured_floor() {
     assert!(a.mileage_err_median <= 0.07, "{a:?}");
     assert!(a.mileage_interval_coverage >= 0.95, "{a:?}");
     assert!(a.mileage_interval_width <= 1.5, "{a:?}");
+    // The classes by vertex count partition the arcs found, and their coverages average
+    // to the whole.
+    let found: usize = a.by_vertices.iter().map(|c| c.arcs).sum();
+    assert_eq!(found as f64, (a.recall * a.arcs as f64).round(), "{a:?}");
+    let held: f64 = a
+        .by_vertices
+        .iter()
+        .map(|c| c.coverage * c.arcs as f64)
+        .sum();
+    assert!((held / found as f64 - a.se_coverage).abs() < 1e-9, "{a:?}");
 }
 
 #[test]

@@ -1,7 +1,7 @@
 //! `fit-accuracy`: the fitter against synthetic courses, one row per noise level.
 
 use super::format::Render;
-use ackertrack::synthetic::{accuracy_of, Accuracy, Tracing};
+use ackertrack::synthetic::{accuracy_of, Accuracy, Tracing, VertexClass};
 use anyhow::{bail, Result};
 use serde::Serialize;
 
@@ -22,10 +22,21 @@ pub struct AccuracyRow {
     pub oracle_radius_err_median_pct: f64,
     pub oracle_radius_err_p90_pct: f64,
     pub se95_coverage_pct: f64,
+    /// Found arcs by the traced vertices on the true arc: ≤ 1, 2, 3, ≥ 4.
+    pub by_vertices: Vec<VertexClassRow>,
     pub mileage_err_median_pct: f64,
     pub oracle_mileage_err_median_pct: f64,
     pub mileage_interval_coverage_pct: f64,
     pub mileage_interval_width_median_pct: f64,
+}
+
+#[derive(Serialize)]
+pub struct VertexClassRow {
+    pub vertices: &'static str,
+    pub arcs: usize,
+    /// Null where the class has no arcs.
+    pub se95_coverage_pct: Option<f64>,
+    pub tighter_pct: Option<f64>,
 }
 
 #[derive(Serialize)]
@@ -52,6 +63,16 @@ impl From<Accuracy> for AccuracyRow {
             oracle_radius_err_median_pct: 100.0 * a.oracle_err.0,
             oracle_radius_err_p90_pct: 100.0 * a.oracle_err.1,
             se95_coverage_pct: 100.0 * a.se_coverage,
+            by_vertices: ["<=1", "2", "3", ">=4"]
+                .into_iter()
+                .zip(a.by_vertices)
+                .map(|(vertices, c): (_, VertexClass)| VertexClassRow {
+                    vertices,
+                    arcs: c.arcs,
+                    se95_coverage_pct: (c.arcs > 0).then_some(100.0 * c.coverage),
+                    tighter_pct: (c.arcs > 0).then_some(100.0 * c.tighter),
+                })
+                .collect(),
             mileage_err_median_pct: 100.0 * a.mileage_err_median,
             oracle_mileage_err_median_pct: 100.0 * a.oracle_mileage_err_median,
             mileage_interval_coverage_pct: 100.0 * a.mileage_interval_coverage,
@@ -82,6 +103,7 @@ impl Render for AccuracyOut {
                 "oracle_med%",
                 "oracle_p90%",
                 "se95_cov%",
+                "se95_cov_1/2/3/4+v%",
                 "mpg_err_med%",
                 "oracle_mpg_med%",
                 "mpg_int_cov%",
@@ -106,6 +128,14 @@ impl Render for AccuracyOut {
                         format!("{:.2}", r.oracle_radius_err_median_pct),
                         format!("{:.2}", r.oracle_radius_err_p90_pct),
                         format!("{:.1}", r.se95_coverage_pct),
+                        r.by_vertices
+                            .iter()
+                            .map(|c| {
+                                c.se95_coverage_pct
+                                    .map_or_else(|| "-".into(), |p| format!("{p:.0}"))
+                            })
+                            .collect::<Vec<_>>()
+                            .join("/"),
                         format!("{:.2}", r.mileage_err_median_pct),
                         format!("{:.2}", r.oracle_mileage_err_median_pct),
                         format!("{:.1}", r.mileage_interval_coverage_pct),
