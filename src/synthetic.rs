@@ -707,7 +707,11 @@ pub enum Tracing {
 /// Generates `courses` synthetic courses at `noise_m`, fits them through the real
 /// ingest (GeoJSON and KML alternately), and scores the result.
 pub fn accuracy(courses: usize, noise_m: f64, seed: u64) -> Accuracy {
-    accuracy_of(courses, noise_m, seed, Tracing::Hand)
+    let options = FitOptions {
+        noise_m,
+        ..FitOptions::default()
+    };
+    accuracy_of(courses, seed, Tracing::Hand, &options)
 }
 
 /// The car the accuracy figures score mileage with: the Penn State 2010 car of the
@@ -724,8 +728,10 @@ pub fn benchmark_car() -> (Chassis, Linkage, Energy) {
     (chassis, linkage, energy)
 }
 
-/// [`accuracy`] for courses traced as `tracing` says. The fit is told the noise.
-pub fn accuracy_of(courses: usize, noise_m: f64, seed: u64, tracing: Tracing) -> Accuracy {
+/// [`accuracy`] for courses traced as `tracing` says, with noise of `options.noise_m`,
+/// fitted with `options` (so the fit is told the noise).
+pub fn accuracy_of(courses: usize, seed: u64, tracing: Tracing, options: &FitOptions) -> Accuracy {
+    let noise_m = options.noise_m;
     let (chassis, linkage, energy) = benchmark_car();
     let mut rng = Rng::new(seed ^ noise_m.to_bits());
     let (mut errs, mut common_ours, mut common_oracle) = (Vec::new(), Vec::new(), Vec::new());
@@ -749,13 +755,7 @@ pub fn accuracy_of(courses: usize, noise_m: f64, seed: u64, tracing: Tracing) ->
         };
         let course = ingest(text.as_bytes(), format, &IngestOptions::default())
             .expect("synthetic traces ingest");
-        let fitted: FittedCourse = fit(
-            &course,
-            &FitOptions {
-                noise_m,
-                ..FitOptions::default()
-            },
-        );
+        let fitted: FittedCourse = fit(&course, options);
         // Fitted arcs' middles in the generator's frame.
         let to_gen = |q: [f64; 2]| {
             let (lon, lat) = course.projection.inverse(q[0], q[1]);

@@ -641,7 +641,12 @@ fn logged_traces_hold_their_measured_floor() {
     // phantoms, median radius error 0.42 %, mileage error 3.5 %, SE coverage 92.7 %,
     // mileage intervals holding the true loss on 96.7 % of courses.
     use ackertrack::synthetic::{accuracy_of, Tracing};
-    let a = accuracy_of(30, 0.1, 1, Tracing::Logged { spacing_m: 1.0 });
+    let logged = Tracing::Logged { spacing_m: 1.0 };
+    let at = |noise_m| FitOptions {
+        noise_m,
+        ..FitOptions::default()
+    };
+    let a = accuracy_of(30, 1, logged, &at(0.1));
     assert!(a.recall >= 0.9, "{a:?}");
     assert!(a.phantoms <= 1, "{a:?}");
     assert!(a.radius_err.0 <= 0.01, "{a:?}");
@@ -652,7 +657,7 @@ fn logged_traces_hold_their_measured_floor() {
     // 5): recall 96.6 %, no phantoms, mileage error 5.5 % on this sample; without it,
     // 84.1 %, 4 phantoms and 12.9 %. Session 6, with compound pairs: 96.6 %, no phantoms,
     // 7.0 % (over 100 courses the pairs lowered the error from 6.2 to 5.8 %).
-    let a = accuracy_of(10, 0.5, 1, Tracing::Logged { spacing_m: 1.0 });
+    let a = accuracy_of(10, 1, logged, &at(0.5));
     assert!(a.recall >= 0.93, "{a:?}");
     assert!(a.phantoms <= 1, "{a:?}");
     assert!(a.mileage_err_median <= 0.08, "{a:?}");

@@ -1,6 +1,7 @@
 //! `fit-accuracy`: the fitter against synthetic courses, one row per noise level.
 
 use super::format::Render;
+use ackertrack::fit::FitOptions;
 use ackertrack::synthetic::{accuracy_of, Accuracy, Tracing, VertexClass};
 use anyhow::{bail, Result};
 use serde::Serialize;
@@ -152,9 +153,18 @@ pub fn run(
     seed: u64,
     noise_m: &[f64],
     logged_spacing_m: Option<f64>,
+    fit: FitOptions,
 ) -> Result<AccuracyOut> {
     if courses == 0 || noise_m.iter().any(|n| n.is_nan() || *n <= 0.0) {
         bail!("--courses must be at least 1 and every --noise-m positive");
+    }
+    for (flag, v) in [
+        ("--min-turn-deg", fit.min_turn_deg),
+        ("--threshold-sigmas", fit.threshold_sigmas),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            bail!("{flag} must be a positive number, not {v}");
+        }
     }
     let tracing = match logged_spacing_m {
         None => Tracing::Hand,
@@ -165,7 +175,10 @@ pub fn run(
         seed,
         rows: noise_m
             .iter()
-            .map(|&n| accuracy_of(courses, n, seed, tracing).into())
+            .map(|&noise_m| {
+                let options = FitOptions { noise_m, ..fit };
+                accuracy_of(courses, seed, tracing, &options).into()
+            })
             .collect(),
     })
 }

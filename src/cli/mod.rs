@@ -267,6 +267,12 @@ struct AccuracyArgs {
     /// by hand.
     #[arg(long)]
     logged_spacing_m: Option<f64>,
+    /// The fit's `min_turn_deg` (as a pipeline's `[fit]` sets it).
+    #[arg(long, default_value_t = FitOptions::default().min_turn_deg)]
+    min_turn_deg: f64,
+    /// The fit's `threshold_sigmas` (as a pipeline's `[fit]` sets it).
+    #[arg(long, default_value_t = FitOptions::default().threshold_sigmas)]
+    threshold_sigmas: f64,
 }
 
 #[derive(Args, Debug)]
@@ -459,7 +465,17 @@ pub fn run(cli: Cli) -> Result<()> {
             text
         }
         Command::FitAccuracy(a) => render(
-            &super::cli::accuracy::run(a.courses, a.seed, &a.noise_m, a.logged_spacing_m)?,
+            &super::cli::accuracy::run(
+                a.courses,
+                a.seed,
+                &a.noise_m,
+                a.logged_spacing_m,
+                FitOptions {
+                    min_turn_deg: a.min_turn_deg,
+                    threshold_sigmas: a.threshold_sigmas,
+                    ..FitOptions::default()
+                },
+            )?,
             cli.format,
         )?,
     };
