@@ -13,8 +13,10 @@
 //!    a handful of vertices and its curves one every √(8Rε) metres or so (`simplify`).
 //!    Turns are found on that; lines and circles are fitted to the trace itself.
 //! 2. **Turns.** At every vertex, the heading change. Windows of up to 13 vertices whose
-//!    total change exceeds `k` noise deviations of their two end edges (and which do not
-//!    span a straight drawn as one long chord) seed turns; runs of seeds of one sign grow
+//!    total change exceeds `threshold_sigmas` noise deviations of their two end edges
+//!    (for one vertex; half a deviation fewer for two or three, half more for wider
+//!    windows: [`WINDOW_RELIEF_SIGMAS`]), and which do not span a straight drawn as one
+//!    long chord, seed turns; runs of seeds of one sign grow
 //!    over neighbours that turn alike, bridge a vertex or two that noise flipped (even
 //!    when they formed a short opposite run that undoes less than half the turn), and
 //!    never chain or bridge across a straight drawn as one long chord, nor over a
@@ -115,7 +117,8 @@ pub struct FitOptions {
     pub noise_m: f64,
     /// Turns with a smaller total heading change stay part of the straight, degrees.
     pub min_turn_deg: f64,
-    /// A vertex turns when its heading change exceeds this many noise deviations.
+    /// A vertex turns when its heading change exceeds this many noise deviations (a
+    /// window of two or three vertices, [`WINDOW_RELIEF_SIGMAS`] fewer).
     pub threshold_sigmas: f64,
     /// Refits of the trace with fresh noise behind each radius's standard error
     /// ([`bootstrap`]); below 2, the standard error is the analytic one alone.
@@ -2229,13 +2232,31 @@ const BRIDGE_SHORTFALL_SIGMAS: f64 = 8.0;
 /// 13.91 %), with the phantom turns at 52 / 92 / 224 → 51 / 92 / 215.
 const BRIDGE_EDGE_RATIO: f64 = 2.5;
 
+/// How many fewer noise deviations than one vertex's (`threshold_sigmas`) a window of
+/// several vertices needs to seed a turn, and a seeded vertex to stay one. Every vertex
+/// is tested alone, so among a lap's many straight vertices a few pass by chance (at 2 m
+/// of noise, on edges of 30–100 m, 3 deviations are 10–20°); a window of two or three
+/// vertices is seldom significant by chance where none of its vertices is, and a real
+/// turn's few vertices often are only together. Measured with `fit-accuracy --courses
+/// 300` over seeds 7, 11, 13 and 17: at 0 (fit v49) recall was 98.43 / 95.37 / 88.98 %
+/// at 0.5 / 1 / 2 m of noise, phantom turns 8 / 46 / 110 (on straights 2 / 5 / 15); at
+/// 0.5, 98.43 / 95.41 / 90.30 %, 8 / 47 / 110 (2 / 5 / 16), the median mileage error
+/// unchanged. Held out (seeds 19, 23, 29, 31): 98.30 / 95.08 / 88.63 % → 98.30 / 95.22
+/// / 89.75 %, phantoms 7 / 34 / 114 → 7 / 34 / 118 (on straights 1 / 5 / 18 → 1 / 5 /
+/// 21). `threshold_sigmas` at 2.5 instead (the one
+/// vertex's threshold lowered too) found 168 more turns at 2 m, against 134, but left
+/// 27 phantoms on straights.
+pub const WINDOW_RELIEF_SIGMAS: f64 = 0.5;
+
 /// Turns on the thinned polyline. A single vertex's heading change is too noisy to
 /// judge when its edges are short (1 m of noise on 6 m edges is ±18°), but the heading
 /// change over a window of vertices only carries the noise of the window's two end
 /// edges. So:
 ///
 /// 1. a vertex *seeds* a turn when the heading change over some window of up to 13
-///    vertices around it exceeds `k` noise deviations of the window's end edges and
+///    vertices around it exceeds `threshold_sigmas` noise deviations of the window's
+///    end edges (one vertex; [`WINDOW_RELIEF_SIGMAS`] fewer for two or three, as many
+///    more for wider windows, of which more overlap each vertex) and
 ///    its own change has the same sign and at least a third of the window's mean (a
 ///    window never spans a straight drawn as one chord: the vertex at its far end
 ///    belongs to another turn);
@@ -2263,7 +2284,9 @@ fn find_runs(
     options: &FitOptions,
 ) -> Vec<Run> {
     let m = theta.len();
-    let k = options.threshold_sigmas;
+    // One vertex alone, then several (and a seeded vertex): see WINDOW_RELIEF_SIGMAS.
+    let k_one = options.threshold_sigmas;
+    let k = (k_one - WINDOW_RELIEF_SIGMAS).max(0.5 * k_one);
     let sd_pair = |a: f64, b: f64| heading_sd(sigma, a, b);
     // Edge `j` (from vertex j to j+1) is a straight drawn as one chord when it is much
     // longer than the edges on both sides: inside one arc, spacing varies by 3× at most.
@@ -2297,7 +2320,11 @@ fn find_runs(
             sum += theta[b];
             let zab = sum / sd_pair(edge_len(a - 1), edge_len(b));
             // Many overlapping windows are tested per vertex: wider ones need more.
-            let needed = if b - a < 3 { k } else { k + 1.0 };
+            let needed = match b - a {
+                0 => k_one,
+                1 | 2 => k,
+                _ => k + 1.0,
+            };
             if zab.abs() <= needed {
                 continue;
             }
