@@ -2232,12 +2232,17 @@ const BRIDGE_SHORTFALL_SIGMAS: f64 = 8.0;
 /// 13.91 %), with the phantom turns at 52 / 92 / 224 → 51 / 92 / 215.
 const BRIDGE_EDGE_RATIO: f64 = 2.5;
 
-/// How many fewer noise deviations than one vertex's (`threshold_sigmas`) a window of
-/// several vertices needs to seed a turn, and a seeded vertex to stay one. Every vertex
-/// is tested alone, so among a lap's many straight vertices a few pass by chance (at 2 m
-/// of noise, on edges of 30–100 m, 3 deviations are 10–20°); a window of two or three
-/// vertices is seldom significant by chance where none of its vertices is, and a real
-/// turn's few vertices often are only together. Measured with `fit-accuracy --courses
+/// How many fewer noise deviations than `threshold_sigmas` a window of two or three
+/// vertices needs to seed a turn (and a seeded vertex to stay one); a vertex's own
+/// window, between its two edges, still needs `threshold_sigmas`. A turn's few vertices
+/// are often significant only together. Where a lone vertex's neighbours have edges as
+/// long as its own, its windows with a neighbour that does not turn carry its change on
+/// as long end edges, so the relief reaches it too; it does not reach a vertex whose
+/// neighbours' far edges are short (beside a turn), whose own window is the only one
+/// its test rests on, and which the relief leaves as it was. Such was one phantom turn
+/// on a straight at 2 m of noise followed this way: a vertex 3.0 deviations off its
+/// straight between edges of 125 and 33 m, a turn's 9 and 6 m edges beyond them.
+/// Measured with `fit-accuracy --courses
 /// 300` over seeds 7, 11, 13 and 17: at 0 (fit v49) recall was 98.43 / 95.37 / 88.98 %
 /// at 0.5 / 1 / 2 m of noise, phantom turns 8 / 46 / 110 (on straights 2 / 5 / 15); at
 /// 0.5, 98.43 / 95.41 / 90.30 %, 8 / 47 / 110 (2 / 5 / 16), the median mileage error

@@ -695,6 +695,27 @@ fn runs_of_trace(theta_deg: &[f64], edges: &[f64], sigma_m: f64) -> Vec<Run> {
 }
 
 #[test]
+fn two_vertices_seed_a_turn_at_half_a_deviation_less_than_one_vertex_alone() {
+    // 10.6° over 60 m edges at 2 m of noise is 2.78 deviations of the end edges'
+    // heading noise (3.82°). Turned by two vertices of 5.3° it is a turn (over 2.5; fit
+    // v49 asked 3 of it).
+    let two = runs_of_trace(&[0.0, 0.0, 5.3, 5.3, 0.0, 0.0, 0.0], &[60.0; 6], 2.0);
+    assert_eq!(two.len(), 1, "{two:?}");
+    assert_eq!((two[0].first, two[0].last), (2, 3), "{two:?}");
+    // Turned by one vertex whose neighbours' far edges are short, so that only its own
+    // window carries it, it needs 3: 10.6° is not a turn, 11.6° (3.04) is.
+    let edges = [6.0, 6.0, 60.0, 60.0, 6.0, 6.0];
+    let one = runs_of_trace(&[0.0, 0.0, 0.0, 10.6, 0.0, 0.0, 0.0], &edges, 2.0);
+    assert!(one.is_empty(), "{one:?}");
+    let lone = runs_of_trace(&[0.0, 0.0, 0.0, 11.6, 0.0, 0.0, 0.0], &edges, 2.0);
+    assert_eq!(lone.len(), 1, "{lone:?}");
+    // Between edges as long as its own, a lone vertex's windows with a neighbour that
+    // does not turn carry its change on as long edges, so the relief reaches it too.
+    let alike = runs_of_trace(&[0.0, 0.0, 0.0, 10.6, 0.0, 0.0, 0.0], &[60.0; 6], 2.0);
+    assert_eq!(alike.len(), 1, "{alike:?}");
+}
+
+#[test]
 fn a_straight_drawn_as_two_chords_between_two_turns_splits_their_run() {
     // From a synthetic hand trace at 0.5 m of noise: a 62 m left turn of three vertices,
     // a 92 m straight drawn as two chords of 53 and 54 m, and a 64 m left turn. The
