@@ -794,12 +794,13 @@ pub fn accuracy_of(courses: usize, seed: u64, tracing: Tracing, options: &FitOpt
                 .radius_se_m
                 .is_some_and(|se| (r - arc.radius_m).abs() <= 1.96 * se);
             covered += usize::from(holds);
-            let on_arc = syn.trace_piece.iter().filter(|&&p| p == arc.piece).count();
-            let class = &mut classes[on_arc.clamp(1, 4) - 1];
+            // The traced vertices on the true arc: its vertex class, and the oracle's fit.
+            let on_arc = vertices_on(&syn, &syn.trace_xy, &[arc.piece]);
+            let class = &mut classes[on_arc.len().clamp(1, 4) - 1];
             class[0] += 1;
             class[1] += usize::from(holds);
             class[2] += usize::from(r < arc.radius_m);
-            if let Some(c) = oracle_circle(&syn, arc.piece) {
+            if let Some(c) = circle_fit(&on_arc) {
                 common_ours.push(err);
                 common_oracle.push((c.radius_m - arc.radius_m).abs() / arc.radius_m);
             }
