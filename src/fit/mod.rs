@@ -14,9 +14,9 @@
 //!    Turns are found on that; lines and circles are fitted to the trace itself.
 //! 2. **Turns.** At every vertex, the heading change. Windows of up to 13 vertices whose
 //!    total change exceeds `threshold_sigmas` noise deviations of their two end edges
-//!    (for one vertex; half a deviation fewer for two or three, half more for wider
-//!    windows: [`WINDOW_RELIEF_SIGMAS`]), and which do not span a straight drawn as one
-//!    long chord, seed turns; runs of seeds of one sign grow
+//!    (a vertex's own window; half a deviation fewer for two or three, and one more
+//!    than that for wider windows: [`WINDOW_RELIEF_SIGMAS`]), and which do not span a
+//!    straight drawn as one long chord, seed turns; runs of seeds of one sign grow
 //!    over neighbours that turn alike, bridge a vertex or two that noise flipped (even
 //!    when they formed a short opposite run that undoes less than half the turn), and
 //!    never chain or bridge across a straight drawn as one long chord, nor over a
@@ -117,8 +117,9 @@ pub struct FitOptions {
     pub noise_m: f64,
     /// Turns with a smaller total heading change stay part of the straight, degrees.
     pub min_turn_deg: f64,
-    /// A vertex turns when its heading change exceeds this many noise deviations (a
-    /// window of two or three vertices, [`WINDOW_RELIEF_SIGMAS`] fewer).
+    /// A vertex turns when its heading change exceeds this many noise deviations of its
+    /// edges (a window of two or three vertices, of its end edges, needs
+    /// [`WINDOW_RELIEF_SIGMAS`] fewer).
     pub threshold_sigmas: f64,
     /// Refits of the trace with fresh noise behind each radius's standard error
     /// ([`bootstrap`]); below 2, the standard error is the analytic one alone.
@@ -2242,15 +2243,14 @@ const BRIDGE_EDGE_RATIO: f64 = 2.5;
 /// its test rests on, and which the relief leaves as it was. Such was one phantom turn
 /// on a straight at 2 m of noise followed this way: a vertex 3.0 deviations off its
 /// straight between edges of 125 and 33 m, a turn's 9 and 6 m edges beyond them.
-/// Measured with `fit-accuracy --courses
-/// 300` over seeds 7, 11, 13 and 17: at 0 (fit v49) recall was 98.43 / 95.37 / 88.98 %
-/// at 0.5 / 1 / 2 m of noise, phantom turns 8 / 46 / 110 (on straights 2 / 5 / 15); at
-/// 0.5, 98.43 / 95.41 / 90.30 %, 8 / 47 / 110 (2 / 5 / 16), the median mileage error
-/// unchanged. Held out (seeds 19, 23, 29, 31): 98.30 / 95.08 / 88.63 % → 98.30 / 95.22
-/// / 89.75 %, phantoms 7 / 34 / 114 → 7 / 34 / 118 (on straights 1 / 5 / 18 → 1 / 5 /
-/// 21). `threshold_sigmas` at 2.5 instead (the one
-/// vertex's threshold lowered too) found 168 more turns at 2 m, against 134, but left
-/// 27 phantoms on straights.
+/// Measured with `fit-accuracy --courses 300` over seeds 7, 11, 13 and 17: at 0 (fit
+/// v49) recall was 98.43 / 95.37 / 88.98 % at 0.5 / 1 / 2 m of noise, phantom turns
+/// 8 / 46 / 110 (on straights 2 / 5 / 15); at 0.5, 98.43 / 95.41 / 90.30 %, 8 / 47 /
+/// 110 (2 / 5 / 16), the median mileage error unchanged. Held out (seeds 19, 23, 29,
+/// 31): 98.30 / 95.08 / 88.63 % → 98.30 / 95.22 / 89.75 %, phantoms 7 / 34 / 114 →
+/// 7 / 34 / 118 (on straights 1 / 5 / 18 → 1 / 5 / 21). `threshold_sigmas` at 2.5
+/// instead (a vertex's own window lowered too) found 168 more turns at 2 m, against
+/// 134, but left 27 phantoms on straights.
 pub const WINDOW_RELIEF_SIGMAS: f64 = 0.5;
 
 /// Turns on the thinned polyline. A single vertex's heading change is too noisy to
@@ -2260,8 +2260,9 @@ pub const WINDOW_RELIEF_SIGMAS: f64 = 0.5;
 ///
 /// 1. a vertex *seeds* a turn when the heading change over some window of up to 13
 ///    vertices around it exceeds `threshold_sigmas` noise deviations of the window's
-///    end edges (one vertex; [`WINDOW_RELIEF_SIGMAS`] fewer for two or three, as many
-///    more for wider windows, of which more overlap each vertex) and
+///    end edges (a vertex's own window; [`WINDOW_RELIEF_SIGMAS`] fewer for two or
+///    three, one more than that for wider windows, of which more overlap each vertex)
+///    and
 ///    its own change has the same sign and at least a third of the window's mean (a
 ///    window never spans a straight drawn as one chord: the vertex at its far end
 ///    belongs to another turn);
@@ -2289,7 +2290,8 @@ fn find_runs(
     options: &FitOptions,
 ) -> Vec<Run> {
     let m = theta.len();
-    // One vertex alone, then several (and a seeded vertex): see WINDOW_RELIEF_SIGMAS.
+    // A vertex's own window, then windows of two or three and a seeded vertex (see
+    // WINDOW_RELIEF_SIGMAS); never under half the first, however low it is set.
     let k_one = options.threshold_sigmas;
     let k = (k_one - WINDOW_RELIEF_SIGMAS).max(0.5 * k_one);
     let sd_pair = |a: f64, b: f64| heading_sd(sigma, a, b);
