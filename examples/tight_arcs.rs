@@ -10,12 +10,24 @@
 use ackertrack::course::{ingest, read_lines, IngestOptions, TraceFormat};
 use ackertrack::fit::circle::circumradius;
 use ackertrack::fit::{fit, FitOptions, SegmentKind};
+use anyhow::Context;
 use std::path::Path;
+use std::process::ExitCode;
 
 /// How far past an arc's ends its vertices are looked for, metres.
 const NEAR_M: f64 = 15.0;
 
-fn main() -> anyhow::Result<()> {
+fn main() -> ExitCode {
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run() -> anyhow::Result<()> {
     let mut paths: Vec<String> = std::env::args().skip(1).collect();
     if paths.is_empty() {
         paths.push("tests/fixtures/f1-circuits/f1-circuits.geojson".into());
@@ -24,7 +36,7 @@ fn main() -> anyhow::Result<()> {
     let mut ratios: Vec<(f64, String, f64, f64)> = Vec::new();
     let (mut arcs, mut skipped) = (0usize, 0usize);
     for path in &paths {
-        let bytes = std::fs::read(path)?;
+        let bytes = std::fs::read(path).with_context(|| path.clone())?;
         let ext = Path::new(path)
             .extension()
             .and_then(|e| e.to_str())
@@ -32,7 +44,8 @@ fn main() -> anyhow::Result<()> {
         let format = TraceFormat::from_extension(ext)
             .ok_or_else(|| anyhow::anyhow!("{path}: unknown trace format"))?;
         let names: Vec<Option<String>> = match format {
-            TraceFormat::GeoJson => read_lines(&bytes, format)?
+            TraceFormat::GeoJson => read_lines(&bytes, format)
+                .with_context(|| path.clone())?
                 .into_iter()
                 .map(|l| l.name)
                 .collect(),
@@ -44,7 +57,7 @@ fn main() -> anyhow::Result<()> {
                 feature: name,
                 reverse: false,
             };
-            let course = ingest(&bytes, format, &opts)?;
+            let course = ingest(&bytes, format, &opts).with_context(|| path.clone())?;
             let pts = &course.points;
             let n = pts.len();
             let mut s_vertex = vec![0.0; n];
