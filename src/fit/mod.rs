@@ -22,7 +22,10 @@
 //!    never chain or bridge across a straight drawn as one long chord, nor over a
 //!    vertex that turns far short of its neighbours' curvature (a straight drawn as two
 //!    chords, which splits the run); a sign change
-//!    starts a new turn, so chicanes split (`find_runs`). Turns whose total
+//!    starts a new turn, so chicanes split (`find_runs`). On a hand trace, a chicane
+//!    whose halves' heading changes cancel, which the windows miss (or see one half
+//!    of), is found by the offset between the straights on either side of it
+//!    (`find_chicanes`). Turns whose total
 //!    heading change is below `min_turn_deg` stay in the straights. A closed lap is cut
 //!    in the middle of its longest edge, so a turn across the start/finish line stays
 //!    one turn.
@@ -744,6 +747,9 @@ fn fit_measured(
         // laps at a vertex a metre raised the mileage error from 5.8 % to 6.4 % at 0.5 m
         // of noise).
         trim_flat_ends(&mut runs, &theta, &edge_len, sigma_turn, options);
+    }
+    if !measured {
+        find_chicanes(&mut runs, &theta, &kp, &edge_len, sigma_turn, options);
     }
 
     // Straights between runs: kept-vertex ranges, then lines through every original
@@ -2489,6 +2495,138 @@ fn find_runs(
     let mut merged = split_at_one_edge_straights(merged, theta, edge_len, sigma);
     settle_runs(&mut merged, theta, options);
     merged
+}
+
+/// Chicanes the runs missed, or found one half of: two to six vertices on short edges
+/// between two long ones (four times the longest inside), whose lines run parallel but
+/// apart. A chicane's halves each turn tens of degrees, but on edges of a few metres each
+/// vertex's heading change is mostly noise, and over both halves the changes cancel: the
+/// window tests see neither half, or one. What the chicane leaves is an offset between
+/// the straights on either side: the exit edge's line lies to one side of the entry
+/// edge's, and the entry edge's to the other side of the exit edge's (a single turn puts
+/// each on the inside of the other). Where that offset exceeds `threshold_sigmas` of its
+/// noise and the vertices' heading change does not exceed one more than that (else they
+/// are a turn), they become two runs: split where their heading has turned furthest
+/// towards the offset, or, where a run already holds the vertices at one end of them, at
+/// that run's end. Each half must turn its own way by `min_turn_deg`. Windows are taken
+/// in the order of travel, none overlapping another.
+///
+/// Over 1 200 synthetic hand-traced laps (seeds 7, 11, 13, 17) this found 25 more turns
+/// at 2 m of noise (985 → 960 missed; the mileage error 10.98 → 10.78 %) and one fewer
+/// at 0.5 m (158 → 159), with one phantom fewer. At 2 m three in five of the turns still
+/// missed that the trace resolves are a chicane's halves (seed 7: 73 of 119), half of
+/// them drawn with one or two vertices.
+fn find_chicanes(
+    runs: &mut Vec<Run>,
+    theta: &[f64],
+    kp: &dyn Fn(usize) -> [f64; 2],
+    edge_len: &dyn Fn(usize) -> f64,
+    sigma: f64,
+    options: &FitOptions,
+) {
+    let m = theta.len();
+    // The run each vertex belongs to.
+    let mut owner: Vec<Option<usize>> = vec![None; m];
+    for (k, r) in runs.iter().enumerate() {
+        owner[r.first..=r.last]
+            .iter_mut()
+            .for_each(|o| *o = Some(k));
+    }
+    // Signed distance of q from the line through p0 and p1 (left positive), and its
+    // standard deviation: q's own noise and the line's, extrapolated from p1.
+    let offset = |p0: [f64; 2], p1: [f64; 2], q: [f64; 2]| {
+        let l = dist(p0, p1);
+        let u = [(p1[0] - p0[0]) / l, (p1[1] - p0[1]) / l];
+        let d = u[0] * (q[1] - p1[1]) - u[1] * (q[0] - p1[0]);
+        let t = dist(p1, q) / l;
+        (d, sigma * (1.0 + (1.0 + t).powi(2) + t * t).sqrt())
+    };
+    let needed = options.threshold_sigmas + 1.0;
+    // The two halves a window a..=b splits into, if it is a chicane.
+    let halves = |a: usize, b: usize| -> Option<[Run; 2]> {
+        let inner = (a..b).map(edge_len).fold(0.0f64, f64::max);
+        if edge_len(a - 1) < 4.0 * inner || edge_len(b) < 4.0 * inner {
+            return None;
+        }
+        // At most one run inside, holding one end of the window, and none across its ends.
+        let held: Vec<usize> = (a..=b).filter_map(|i| owner[i]).collect();
+        let run = held.first().map(|&k| runs[k]);
+        if let Some(r) = run {
+            let one_end = r.first == a || r.last == b;
+            if r.first < a || r.last > b || !one_end || r.last - r.first + 1 == b - a + 1 {
+                return None;
+            }
+        }
+        let net: f64 = theta[a..=b].iter().sum();
+        if net.abs() > needed * heading_sd(sigma, edge_len(a - 1), edge_len(b)) {
+            return None;
+        }
+        let (d_out, sd_out) = offset(kp(a - 1), kp(a), kp(b));
+        let (d_in, sd_in) = offset(kp(b + 1), kp(b), kp(a));
+        // Parallel lines apart: the exit's line on one side of the entry's, and the
+        // entry's on the same side of the exit's, seen travelling back along it.
+        let z = 0.5 * (d_out + d_in) / (0.5 * (sd_out * sd_out + sd_in * sd_in)).sqrt();
+        if z.abs() <= options.threshold_sigmas || d_out * d_in <= 0.0 {
+            return None;
+        }
+        // The first half turns towards the offset.
+        let sign = z.signum();
+        let j = match run {
+            Some(r) if r.first == a => r.last,
+            Some(r) => r.first - 1,
+            None => {
+                let mut best = (f64::NEG_INFINITY, a);
+                let mut sum = 0.0;
+                for (j, t) in theta.iter().enumerate().take(b).skip(a) {
+                    sum += t * sign;
+                    if sum > best.0 {
+                        best = (sum, j);
+                    }
+                }
+                best.1
+            }
+        };
+        let mut two = vec![
+            Run {
+                first: a,
+                last: j,
+                sign,
+                turn: 0.0,
+            },
+            Run {
+                first: j + 1,
+                last: b,
+                sign: -sign,
+                turn: 0.0,
+            },
+        ];
+        settle_runs(&mut two, theta, options);
+        let agrees = run.is_none_or(|r| two.iter().any(|h| h.first == r.first && h.sign == r.sign));
+        (two.len() == 2 && agrees).then(|| [two[0], two[1]])
+    };
+    let mut found: Vec<[Run; 2]> = Vec::new();
+    for a in 1..m.saturating_sub(2) {
+        for b in a + 1..(a + 6).min(m - 1) {
+            let clear = |h: &[Run; 2]| {
+                found
+                    .iter()
+                    .all(|f| h[1].last < f[0].first || h[0].first > f[1].last)
+            };
+            if let Some(h) = halves(a, b).filter(clear) {
+                found.push(h);
+            }
+        }
+    }
+    if found.is_empty() {
+        return;
+    }
+    // A half that a run already holds stays that run.
+    for h in found.into_iter().flatten() {
+        if !runs.iter().any(|r| r.first == h.first && r.last == h.last) {
+            runs.push(h);
+        }
+    }
+    runs.sort_by_key(|r| r.first);
 }
 
 /// Splits a run at an edge inside it that is a straight drawn as one edge: one more than

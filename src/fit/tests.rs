@@ -715,6 +715,81 @@ fn two_vertices_seed_a_turn_at_half_a_deviation_less_than_one_vertex_alone() {
     assert_eq!(alike.len(), 1, "{alike:?}");
 }
 
+/// The runs of a hand trace's working polyline `pts` at noise `sigma_m`, found as
+/// `fit_measured` finds them: the window tests, the flat ends trimmed, then chicanes.
+fn runs_of_polyline(pts: &[[f64; 2]], sigma_m: f64) -> (Vec<Run>, Vec<Run>) {
+    let head = |i: usize| (pts[i + 1][1] - pts[i][1]).atan2(pts[i + 1][0] - pts[i][0]);
+    let m = pts.len();
+    let theta: Vec<f64> = (0..m)
+        .map(|i| {
+            if i == 0 || i + 1 == m {
+                0.0
+            } else {
+                wrap(head(i) - head(i - 1))
+            }
+        })
+        .collect();
+    let edge_len = |i: usize| dist(pts[i], pts[i + 1]);
+    let options = FitOptions {
+        noise_m: sigma_m,
+        ..FitOptions::default()
+    };
+    let mut runs = find_runs(&theta, &edge_len, sigma_m, MAX_BEND_RADIUS_M, &options);
+    trim_flat_ends(&mut runs, &theta, &edge_len, sigma_m, &options);
+    let before = runs.clone();
+    find_chicanes(&mut runs, &theta, &|i| pts[i], &edge_len, sigma_m, &options);
+    (before, runs)
+}
+
+#[test]
+fn a_chicane_whose_heading_changes_cancel_is_found_by_the_offset_of_its_straights() {
+    // From a synthetic hand trace at 2 m of noise: a 58 m left turning 43° then a 16 m
+    // right turning 40°, between straights of 199 and 219 m, as the working polyline
+    // keeps it (thinned to 8 m edges). Its vertices turn +33°, -14° and -16° on edges of
+    // 9 and 18 m: no window is significant, but the exit straight runs 13 m left of the
+    // entry straight's line.
+    let pts = [
+        [397.5, -622.62],
+        [455.57, -599.53],
+        [591.34, -522.21],
+        [595.68, -513.84],
+        [607.77, -500.0],
+        [715.47, -429.87],
+        [801.26, -378.48],
+    ];
+    let (before, runs) = runs_of_polyline(&pts, 2.0);
+    assert!(before.is_empty(), "{before:?}");
+    assert_eq!(runs.len(), 2, "{runs:?}");
+    assert_eq!(
+        (runs[0].first, runs[0].last, runs[0].sign),
+        (2, 2, 1.0),
+        "{runs:?}"
+    );
+    assert_eq!(
+        (runs[1].first, runs[1].last, runs[1].sign),
+        (3, 4, -1.0),
+        "{runs:?}"
+    );
+    // Mirrored, it is a right then a left.
+    let mirrored: Vec<[f64; 2]> = pts.iter().map(|p| [p[0], -p[1]]).collect();
+    let (_, runs) = runs_of_polyline(&mirrored, 2.0);
+    let signs: Vec<f64> = runs.iter().map(|r| r.sign).collect();
+    assert_eq!(signs, [-1.0, 1.0], "{runs:?}");
+    // A straight drawn with the same edges, its vertices off the line by up to 1.5 m
+    // (within the noise): no turn.
+    let straight = [
+        [-200.0, 0.0],
+        [-140.0, 0.0],
+        [0.0, 1.5],
+        [9.0, -1.5],
+        [27.0, 1.0],
+        [160.0, -0.5],
+        [260.0, 0.0],
+    ];
+    let (_, runs) = runs_of_polyline(&straight, 2.0);
+    assert!(runs.is_empty(), "{runs:?}");
+}
+
 #[test]
 fn a_straight_drawn_as_two_chords_between_two_turns_splits_their_run() {
     // From a synthetic hand trace at 0.5 m of noise: a 62 m left turn of three vertices,
