@@ -717,21 +717,7 @@ fn fit_measured(
     };
     let kp = |i: usize| turn_pts[keep[i]];
     let m = keep.len();
-    // Heading changes at kept interior vertices.
-    let head = |i: usize| {
-        let (a, b) = (kp(i), kp(i + 1));
-        (b[1] - a[1]).atan2(b[0] - a[0])
-    };
-    // Heading change at each kept vertex (none at the two ends).
-    let theta: Vec<f64> = (0..m)
-        .map(|i| {
-            if i == 0 || i + 1 == m {
-                0.0
-            } else {
-                wrap(head(i) - head(i - 1))
-            }
-        })
-        .collect();
+    let theta = heading_changes(m, &kp);
     let edge_len = |i: usize| dist(kp(i), kp(i + 1));
     // A logged trace's simplified vertices keep its gentle bends' (there the cap raised
     // the mileage error of synthetic logged laps at 0.1 m of noise from 2.4 % to 3.1 %).
@@ -2495,6 +2481,24 @@ fn find_runs(
     let mut merged = split_at_one_edge_straights(merged, theta, edge_len, sigma);
     settle_runs(&mut merged, theta, options);
     merged
+}
+
+/// The heading change at each of a polyline's `m` vertices `kp(0..m)` (none at the two
+/// ends), radians.
+fn heading_changes(m: usize, kp: &dyn Fn(usize) -> [f64; 2]) -> Vec<f64> {
+    let head = |i: usize| {
+        let (a, b) = (kp(i), kp(i + 1));
+        (b[1] - a[1]).atan2(b[0] - a[0])
+    };
+    (0..m)
+        .map(|i| {
+            if i == 0 || i + 1 == m {
+                0.0
+            } else {
+                wrap(head(i) - head(i - 1))
+            }
+        })
+        .collect()
 }
 
 /// Chicanes the runs missed, or found one half of: two to six vertices on short edges

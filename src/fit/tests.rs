@@ -718,17 +718,7 @@ fn two_vertices_seed_a_turn_at_half_a_deviation_less_than_one_vertex_alone() {
 /// The runs of a hand trace's working polyline `pts` at noise `sigma_m`, found as
 /// `fit_measured` finds them: the window tests, the flat ends trimmed, then chicanes.
 fn runs_of_polyline(pts: &[[f64; 2]], sigma_m: f64) -> (Vec<Run>, Vec<Run>) {
-    let head = |i: usize| (pts[i + 1][1] - pts[i][1]).atan2(pts[i + 1][0] - pts[i][0]);
-    let m = pts.len();
-    let theta: Vec<f64> = (0..m)
-        .map(|i| {
-            if i == 0 || i + 1 == m {
-                0.0
-            } else {
-                wrap(head(i) - head(i - 1))
-            }
-        })
-        .collect();
+    let theta = heading_changes(pts.len(), &|i| pts[i]);
     let edge_len = |i: usize| dist(pts[i], pts[i + 1]);
     let options = FitOptions {
         noise_m: sigma_m,
