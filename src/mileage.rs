@@ -169,7 +169,7 @@ pub const MIN_REPLICATES: usize = 8;
 /// When the weights carry at least [`MIN_REPLICATES`] refits of their trace
 /// ([`Weights::replicates`]), the loss is recomputed on each, and the interval is
 /// `M·exp(±t·s)`, with `M` the loss, `t` Student's 97.5th percentile for the refits'
-/// degrees of freedom (their spread is itself estimated: 2.04 for 32 refits) and `s` the
+/// degrees of freedom (their spread is itself estimated: 2.04 for 32 refits, 1.98 for 128) and `s` the
 /// standard deviation of the refits' log losses: a refit's turns are segmented afresh,
 /// so the pieces of a turn split in two move together (one tighter, the other wider), as
 /// independent draws cannot. `s` is at least what the single-arc turns' own standard

@@ -25,6 +25,13 @@ use rayon::prelude::*;
 /// within about 13 % of the truth.
 pub const REPLICATES: usize = 32;
 
+/// The mileage interval's refits per refit behind [`radius_sd`] (128 by default). The
+/// interval's ends rest on the spread of the refits' log losses, and on a coarse trace
+/// a few refits with a tight arc make its tail: with 32, moving one coordinate of
+/// Monaco's trace by 10⁻⁹° (which reseeds them) moved its upper end over 12.1–26.5 MPG
+/// on five copies, with 128 over 14.6–19.0 (Suzuka's 2.2–4.2 and 2.3–3.2).
+pub const INTERVAL_REPLICATES_PER_REFIT: usize = 4;
+
 /// `course` with each vertex inside a fitted arc moved onto the arc's circle, the trace
 /// the fit says was drawn: what the mileage interval's refits add their noise to, so a
 /// refit's trace is as noisy as the one traced, not √2 times as noisy. Vertices of

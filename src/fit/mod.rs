@@ -125,7 +125,9 @@ pub struct FitOptions {
     /// [`WINDOW_RELIEF_SIGMAS`] fewer).
     pub threshold_sigmas: f64,
     /// Refits of the trace with fresh noise behind each radius's standard error
-    /// ([`bootstrap`]); below 2, the standard error is the analytic one alone.
+    /// ([`bootstrap`]), and a quarter of the mileage interval's
+    /// ([`bootstrap::INTERVAL_REPLICATES_PER_REFIT`]); below 2, the standard error is the
+    /// analytic one alone and there is no interval from refits.
     pub bootstrap_replicates: usize,
 }
 
@@ -600,10 +602,11 @@ pub const REFIT_NOISE_MAX_RATIO: f64 = 3.0;
 /// with fresh noise of the lap's pooled size, at most [`REFIT_NOISE_MAX_RATIO`] times
 /// the noise a dense trace shows ([`bootstrap`]): the analytic error holds
 /// the segmentation fixed, and which vertices an arc gets, and whether its turn splits,
-/// hang on a vertex or two. As many refits of the trace the fit says was drawn
+/// hang on a vertex or two. Four times as many refits of the trace the fit says was drawn
 /// ([`bootstrap::as_fitted`]: each arc's vertices moved onto its circle), with noise of
 /// the same size, are kept in [`FittedCourse::replicates`], whose losses the mileage
-/// interval reads: the loss goes as a high power of the curvature, and fresh noise on a
+/// interval reads ([`bootstrap::INTERVAL_REPLICATES_PER_REFIT`]): the loss goes as a
+/// high power of the curvature, and fresh noise on a
 /// trace that carries its own, √2 times the noise in all, makes kinks the fit of the
 /// trace does not (12 of 32 refits of Monaco had an arc of 2–6 m radius; the one with a
 /// 2 m arc lost 181 MPG where the fit loses 3.1). The radius's spread still comes from
@@ -628,18 +631,10 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
         Some(sigma) => fitted.noise_m.min(REFIT_NOISE_MAX_RATIO * sigma),
         None => fitted.noise_m,
     };
-    let refit = |trace: &Course| {
-        bootstrap::refits(
-            trace,
-            options,
-            kind,
-            noise_m,
-            options.bootstrap_replicates,
-            seed,
-            start,
-        )
+    let refit = |trace: &Course, replicates: usize| {
+        bootstrap::refits(trace, options, kind, noise_m, replicates, seed, start)
     };
-    let of_trace = refit(course);
+    let of_trace = refit(course, options.bootstrap_replicates);
     let sd = bootstrap::radius_sd(&fitted, &of_trace);
     // The mileage interval's refits start from the trace the fit says was drawn: the
     // loss goes as a high power of the curvature, and noise added to a trace that
@@ -648,7 +643,10 @@ pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
     // the circles depart from the trace by many noise deviations, and where two of them
     // meet, or meet a straight, the fitted trace steps.
     let drawn = if fitted.noise_m <= noise_m {
-        refit(&bootstrap::as_fitted(course, &fitted))
+        refit(
+            &bootstrap::as_fitted(course, &fitted),
+            bootstrap::INTERVAL_REPLICATES_PER_REFIT * options.bootstrap_replicates,
+        )
     } else {
         of_trace
     };

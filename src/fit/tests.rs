@@ -456,10 +456,13 @@ fn the_mileage_refits_are_of_the_fitted_trace_and_the_radius_errors_of_the_trace
     );
     let (seed, start) = refit_seed(&c);
     let reps = options.bootstrap_replicates;
-    let of = |t: &Course| bootstrap::refits(t, &options, kind, full.noise_m, reps, seed, start);
-    let (of_drawn, of_trace) = (of(&bootstrap::as_fitted(&c, &analytic)), of(&c));
+    let of =
+        |t: &Course, n: usize| bootstrap::refits(t, &options, kind, full.noise_m, n, seed, start);
+    let drawn_reps = bootstrap::INTERVAL_REPLICATES_PER_REFIT * reps;
+    let of_drawn = of(&bootstrap::as_fitted(&c, &analytic), drawn_reps);
+    let of_trace = of(&c, reps);
     let radii = |f: &FittedCourse| f.segments.iter().map(|s| s.radius_m).collect::<Vec<_>>();
-    assert_eq!(full.replicates.len(), reps);
+    assert_eq!(full.replicates.len(), drawn_reps);
     for (a, b) in full.replicates.iter().zip(&of_drawn) {
         assert_eq!(radii(a), radii(b));
     }

@@ -340,7 +340,8 @@ mod tests {
                 ..FitOptions::default()
             },
         );
-        assert_eq!(fitted.replicates.len(), 4);
+        // The mileage interval's refits: four per refit behind the standard errors.
+        assert_eq!(fitted.replicates.len(), 16);
         let through = |t: &Table| table_from_parquet(&table_to_parquet(t).unwrap()).unwrap();
         let back = fitted_from(&through(&fitted_table(&fitted))).unwrap();
         // Field by field, not ==: an arc of one vertex has a NaN rms, and the turn goes
@@ -350,7 +351,7 @@ mod tests {
             all.extend(f.replicates.iter().cloned());
             all
         };
-        assert_eq!(fits(&back).len(), 5);
+        assert_eq!(fits(&back).len(), 17);
         for (b, f) in fits(&back).iter().zip(fits(&fitted)) {
             assert_eq!(
                 (b.length_m, b.closed, b.noise_m),
@@ -374,7 +375,7 @@ mod tests {
             }
         }
         let w = Weights::from_fit(&fitted).unwrap();
-        assert_eq!(w.replicates().len(), 4);
+        assert_eq!(w.replicates().len(), 16);
         let wb = weights_from(&through(&weights_table(&w, &[0.0, 50.0, f64::INFINITY]))).unwrap();
         assert_eq!(wb.replicates(), w.replicates());
         assert_eq!(wb.turns(), w.turns());
