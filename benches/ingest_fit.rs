@@ -1,7 +1,7 @@
 //! Ingest + fit + weights of a dense GeoJSON trace (a logger's vertex every metre), from
 //! the file's bytes to the turn weights. Goal: under 20 ms for 10 000 vertices, and time
 //! growing linearly with the vertex count up to 1 000 000. At 4 000 vertices the fit
-//! still refits the trace 32 times for its standard errors and 32 times as fitted for
+//! still refits the trace 32 times for its standard errors and 128 times as fitted for
 //! the mileage interval (`BOOTSTRAP_MAX_VERTICES`), which the larger traces skip: that
 //! size shows what the refits cost.
 //!
