@@ -2509,15 +2509,16 @@ fn heading_changes(m: usize, kp: &dyn Fn(usize) -> [f64; 2]) -> Vec<f64> {
 /// each on the inside of the other). Where that offset exceeds `threshold_sigmas` of its
 /// noise and the vertices' heading change does not exceed one more than that (else they
 /// are a turn), they become two runs: split where their heading has turned furthest
-/// towards the offset, or, where a run already holds the vertices at one end of them, at
-/// that run's end. Each half must turn its own way by `min_turn_deg`. Windows are taken
+/// towards the offset, or, where a run already holds the vertices at one end of them (one
+/// run, never two), at that run's end. Each half must turn its own way by
+/// `min_turn_deg`. Windows are taken
 /// in the order of travel, none overlapping another.
 ///
-/// Over 1 200 synthetic hand-traced laps (seeds 7, 11, 13, 17) this found 25 more turns
-/// at 2 m of noise (985 → 960 missed; the mileage error 10.98 → 10.78 %) and one fewer
-/// at 0.5 m (158 → 159), with one phantom fewer. At 2 m three in five of the turns still
-/// missed that the trace resolves are a chicane's halves (seed 7: 73 of 119), half of
-/// them drawn with one or two vertices.
+/// Over 1 200 synthetic hand-traced laps (seeds 7, 11, 13, 17) this found 28 more turns
+/// at 2 m of noise (985 → 957 missed; the mileage error 10.98 → 10.76 %) and 2 more at
+/// 1 m, as many at 0.5 m, with one phantom fewer. At 2 m three in five of the turns still
+/// missed that the trace resolves are a chicane's halves (seed 7 at fit v51: 73 of 119),
+/// half of them drawn with one or two vertices.
 fn find_chicanes(
     runs: &mut Vec<Run>,
     theta: &[f64],
@@ -2552,6 +2553,9 @@ fn find_chicanes(
         }
         // At most one run inside, holding one end of the window, and none across its ends.
         let held: Vec<usize> = (a..=b).filter_map(|i| owner[i]).collect();
+        if held.windows(2).any(|w| w[0] != w[1]) {
+            return None;
+        }
         let run = held.first().map(|&k| runs[k]);
         if let Some(r) = run {
             let one_end = r.first == a || r.last == b;

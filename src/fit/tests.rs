@@ -784,6 +784,38 @@ fn a_chicane_whose_heading_changes_cancel_is_found_by_the_offset_of_its_straight
 }
 
 #[test]
+fn a_chicane_with_a_run_on_each_side_of_a_free_vertex_is_left_as_its_runs() {
+    // The chicane above with both halves already runs, the middle vertex in neither:
+    // its offset is as plain, but a window holding two runs is no half to add (a
+    // first version added the vertices after the first run as a run over the second).
+    let pts = [
+        [397.5, -622.62],
+        [455.57, -599.53],
+        [591.34, -522.21],
+        [595.68, -513.84],
+        [607.77, -500.0],
+        [715.47, -429.87],
+        [801.26, -378.48],
+    ];
+    let theta = heading_changes(pts.len(), &|i| pts[i]);
+    let edge_len = |i: usize| dist(pts[i], pts[i + 1]);
+    let run = |first: usize, sign: f64| Run {
+        first,
+        last: first,
+        sign,
+        turn: theta[first],
+    };
+    let mut runs = vec![run(2, 1.0), run(4, -1.0)];
+    let options = FitOptions {
+        noise_m: 2.0,
+        ..FitOptions::default()
+    };
+    find_chicanes(&mut runs, &theta, &|i| pts[i], &edge_len, 2.0, &options);
+    let ends: Vec<(usize, usize)> = runs.iter().map(|r| (r.first, r.last)).collect();
+    assert_eq!(ends, [(2, 2), (4, 4)], "{runs:?}");
+}
+
+#[test]
 fn a_straight_drawn_as_two_chords_between_two_turns_splits_their_run() {
     // From a synthetic hand trace at 0.5 m of noise: a 62 m left turn of three vertices,
     // a 92 m straight drawn as two chords of 53 and 54 m, and a 64 m left turn. The
