@@ -734,22 +734,25 @@ fn runs_of_polyline(pts: &[[f64; 2]], sigma_m: f64) -> (Vec<Run>, Vec<Run>) {
     (before, runs)
 }
 
+/// A chicane from a synthetic hand trace at 2 m of noise (seed 7, lap 20), as the working
+/// polyline keeps it: a 58 m left turning 43° then a 16 m right turning 40°, between
+/// straights of 199 and 219 m.
+const LAP_20_CHICANE: [[f64; 2]; 7] = [
+    [397.5, -622.62],
+    [455.57, -599.53],
+    [591.34, -522.21],
+    [595.68, -513.84],
+    [607.77, -500.0],
+    [715.47, -429.87],
+    [801.26, -378.48],
+];
+
 #[test]
 fn a_chicane_whose_heading_changes_cancel_is_found_by_the_offset_of_its_straights() {
-    // From a synthetic hand trace at 2 m of noise: a 58 m left turning 43° then a 16 m
-    // right turning 40°, between straights of 199 and 219 m, as the working polyline
-    // keeps it (thinned to 8 m edges). Its vertices turn +33°, -14° and -16° on edges of
-    // 9 and 18 m: no window is significant, but the exit straight runs 13 m left of the
-    // entry straight's line.
-    let pts = [
-        [397.5, -622.62],
-        [455.57, -599.53],
-        [591.34, -522.21],
-        [595.68, -513.84],
-        [607.77, -500.0],
-        [715.47, -429.87],
-        [801.26, -378.48],
-    ];
+    // Thinned to 8 m edges, its vertices turn +33°, -14° and -16° on edges of 9 and
+    // 18 m: no window is significant, but the exit straight runs 13 m left of the entry
+    // straight's line.
+    let pts = LAP_20_CHICANE;
     let (before, runs) = runs_of_polyline(&pts, 2.0);
     assert!(before.is_empty(), "{before:?}");
     assert_eq!(runs.len(), 2, "{runs:?}");
@@ -788,15 +791,7 @@ fn a_chicane_with_a_run_on_each_side_of_a_free_vertex_is_left_as_its_runs() {
     // The chicane above with both halves already runs, the middle vertex in neither:
     // its offset is as plain, but a window holding two runs is no half to add (a
     // first version added the vertices after the first run as a run over the second).
-    let pts = [
-        [397.5, -622.62],
-        [455.57, -599.53],
-        [591.34, -522.21],
-        [595.68, -513.84],
-        [607.77, -500.0],
-        [715.47, -429.87],
-        [801.26, -378.48],
-    ];
+    let pts = LAP_20_CHICANE;
     let theta = heading_changes(pts.len(), &|i| pts[i]);
     let edge_len = |i: usize| dist(pts[i], pts[i + 1]);
     let run = |first: usize, sign: f64| Run {
