@@ -90,7 +90,9 @@
 //!    (`clip_to_deflection`).
 //!    An arc left under a metre long or turning under half `min_turn_deg`, or on a hand
 //!    trace under `min_turn_deg` with a radius its vertices do not hold (standard error
-//!    at least the radius), joins the straights (`merge_degenerate`).
+//!    at least the radius), joins the straights (`merge_degenerate`). A straight turns by
+//!    the change of heading from where the curve before it ends to where the one after
+//!    it begins (`turn_straights`).
 //!
 //! 6. **Transitions.** A turn of 20–170° between two lines is also fitted as straight →
 //!    clothoid → arc → clothoid → straight (symmetric clothoids of length L, the lines
@@ -170,7 +172,7 @@ pub struct Segment {
     pub index: usize,
     /// Straight or arc.
     pub kind: SegmentKind,
-    /// Which way it turns (arcs; straights take the sign of their small net turn).
+    /// Which way it turns (straights take the sign of their turn, mostly small).
     pub direction: Direction,
     /// Fitted radius (arcs; for a transition, the radius it reaches), metres.
     pub radius_m: Option<f64>,
@@ -181,10 +183,11 @@ pub struct Segment {
     /// Length along the course, metres.
     pub length_m: f64,
     /// Signed heading change over the segment, radians (positive: left): an arc's or
-    /// transition's as fitted, a straight's as the traced polyline turns between its
-    /// ends. That is near 0 on a straight drawn as such, and large where the trace turns
-    /// but no arc took it: a corner's tangent point a vertex beyond its nearest vertex
-    /// (the arc's own turn counts it again), a turn's gentle spiral ends, a missed turn.
+    /// transition's as fitted; a straight's from where the curve before it ends to where
+    /// the one after it begins, within a half turn either way, so that a lap's segments
+    /// turn through its whole turn, less any kink where two curves meet. That is near 0
+    /// where the arcs either side meet the straight tangent, and large where they point
+    /// apart: arcs that turn further than the trace (or less), a missed turn.
     pub turn_rad: f64,
     /// Start, distance along the lap from its first vertex, metres, in `[0, length)`.
     pub start_m: f64,
@@ -1310,7 +1313,9 @@ fn fit_measured(
     if w.length_m > cursor + 1e-9 || raw.is_empty() {
         raw.push(straight(cursor, w.length_m, lines[runs.len()]));
     }
-    let mut segments = relabel(merge_degenerate(raw, options, !measured), &w);
+    let mut merged = merge_degenerate(raw, options, !measured);
+    turn_straights(&mut merged, &w);
+    let mut segments = relabel(merged, &w);
     for (i, s) in segments.iter_mut().enumerate() {
         s.index = i;
     }
@@ -2145,6 +2150,100 @@ fn merge_degenerate(raw: Vec<Segment>, options: &FitOptions, hand: bool) -> Vec<
         }
     }
     out
+}
+
+/// The heading at the start and at the end of each curved segment (`None` for a
+/// straight): an arc's is its circle's tangent where it begins, turned by its sweep; a
+/// transition's is its arc's, turned back (or on) by its own turn, or where no arc
+/// adjoins it, its chord's direction less (or plus) half its turn.
+fn curved_headings(segs: &[Segment], w: &Work) -> Vec<Option<(f64, f64)>> {
+    let chord = |s: &Segment| {
+        let (a, b) = (point_at(w, s.start_m), point_at(w, s.end_m));
+        (b[1] - a[1]).atan2(b[0] - a[0])
+    };
+    let arc = |s: &Segment| {
+        let c = s.centre.expect("an arc has a centre");
+        let p = point_at(w, s.start_m);
+        let side = if s.direction == Direction::Left {
+            1.0
+        } else {
+            -1.0
+        };
+        let h_in = (p[1] - c[1]).atan2(p[0] - c[0]) + side * 0.5 * PI;
+        (h_in, h_in + s.turn_rad)
+    };
+    let arc_at = |i: Option<usize>| {
+        i.and_then(|i| segs.get(i))
+            .filter(|s| s.kind == SegmentKind::Arc)
+    };
+    (0..segs.len())
+        .map(|i| {
+            let s = &segs[i];
+            match s.kind {
+                SegmentKind::Straight => None,
+                SegmentKind::Arc => Some(arc(s)),
+                SegmentKind::Transition => Some(if let Some(next) = arc_at(Some(i + 1)) {
+                    let h = arc(next).0;
+                    (h - s.turn_rad, h)
+                } else if let Some(prev) = arc_at(i.checked_sub(1)) {
+                    let h = arc(prev).1;
+                    (h, h + s.turn_rad)
+                } else {
+                    let h = chord(s);
+                    (h - 0.5 * s.turn_rad, h + 0.5 * s.turn_rad)
+                }),
+            }
+        })
+        .collect()
+}
+
+/// Sets each straight's turn to the change of heading from where the curve before it
+/// ends to where the one after it begins (on a closed lap, round the line; at an open
+/// course's end, its own chord's direction), wrapped to a half turn either way. The
+/// segments' turns then add up to the lap's: a whole turn on a closed lap that does not
+/// cross itself. A straight between two arcs tangent to it turns by nothing; where the
+/// trace turns but no arc took it, the arcs either side point apart by what was missed.
+/// (The sum of the working polyline's heading changes, as it was, wound up whole turns
+/// on a dense trace's zigzag: 395° over a 195 m straight of a synthetic lap logged at
+/// 2 m of noise.) A lap with no curve keeps its polyline's turn. On a closed lap the two
+/// halves of the straight the cut split share one turn: the first takes it.
+fn turn_straights(segs: &mut [Segment], w: &Work) {
+    let heads = curved_headings(segs, w);
+    let curved: Vec<usize> = (0..segs.len()).filter(|&i| heads[i].is_some()).collect();
+    let (Some(&first), Some(&last)) = (curved.first(), curved.last()) else {
+        return;
+    };
+    let n = segs.len();
+    for i in 0..n {
+        if heads[i].is_some() {
+            continue;
+        }
+        let s = &segs[i];
+        let (a, b) = (point_at(w, s.start_m), point_at(w, s.end_m));
+        let chord = (b[1] - a[1]).atan2(b[0] - a[0]);
+        let prev = curved.iter().rev().find(|&&j| j < i).copied();
+        let next = curved.iter().find(|&&j| j > i).copied();
+        let (from, to) = if w.closed {
+            (prev.unwrap_or(last), next.unwrap_or(first))
+        } else {
+            (prev.unwrap_or(usize::MAX), next.unwrap_or(usize::MAX))
+        };
+        let end_of = |j: usize| heads.get(j).copied().flatten().map_or(chord, |h| h.1);
+        let start_of = |j: usize| heads.get(j).copied().flatten().map_or(chord, |h| h.0);
+        let split_tail = w.closed && i == n - 1 && n >= 2 && heads[0].is_none();
+        let turn = if split_tail {
+            0.0
+        } else {
+            wrap(start_of(to) - end_of(from))
+        };
+        let s = &mut segs[i];
+        s.turn_rad = turn;
+        s.direction = if turn >= 0.0 {
+            Direction::Left
+        } else {
+            Direction::Right
+        };
+    }
 }
 
 /// Moves segments from the working polyline's distances to the lap's, merging the two

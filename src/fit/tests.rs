@@ -1650,3 +1650,40 @@ fn a_circle_beyond_a_line_its_trace_barely_holds_is_kept_and_ends_where_it_runs_
     // It turns most of its 84° (its extent at the weak line is where it heads along it).
     assert!(arc.turn_rad.to_degrees() > 60.0, "{arc:?}");
 }
+
+#[test]
+fn a_laps_segments_turn_through_one_whole_turn_and_its_straights_through_little() {
+    use crate::synthetic::{logged, trace, Piece};
+    // Four 50 m corners with 200 m straights between, logged a vertex every 5 m at 2 m
+    // of noise (where the sum of the polyline's own heading changes over a straight
+    // wound up whole turns) and traced by hand at 1 m.
+    let pieces = corner_lap(4, &[Piece::Arc(50.0, PI / 2.0)]);
+    for seed in 1..=4 {
+        let mut rng = crate::rng::Rng::new(seed);
+        for (xy, noise_m) in [
+            (logged(pieces.clone(), 5.0, 2.0, &mut rng).trace_xy, 2.0),
+            (trace(pieces.clone(), 1.0, &mut rng).trace_xy, 1.0),
+        ] {
+            let options = FitOptions {
+                noise_m,
+                ..FitOptions::default()
+            };
+            let (f, _, _) = fit_measured(&course(xy, true), &options, None);
+            let s = &f.segments;
+            // No two curves meet, where a kink between them would turn in no segment.
+            let curved = |k: usize| s[k % s.len()].kind != SegmentKind::Straight;
+            assert!(
+                (0..s.len()).all(|k| !(curved(k) && curved(k + 1))),
+                "seed {seed}: {s:#?}"
+            );
+            let total_deg: f64 = s.iter().map(|g| g.turn_rad.to_degrees()).sum();
+            assert!(
+                (total_deg - 360.0).abs() < 1e-6,
+                "seed {seed}: {total_deg}°"
+            );
+            for g in s.iter().filter(|g| g.kind == SegmentKind::Straight) {
+                assert!(g.turn_rad.to_degrees().abs() < 10.0, "seed {seed}: {g:?}");
+            }
+        }
+    }
+}
