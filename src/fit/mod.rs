@@ -89,8 +89,9 @@
 //!    turn (length over radius) no further than the turn's lines deflect
 //!    (`clip_to_deflection`).
 //!    An arc left under a metre long or turning under half `min_turn_deg`, or on a hand
-//!    trace under `min_turn_deg` with a radius its vertices do not hold (standard error
-//!    at least the radius), joins the straights (`merge_degenerate`). A straight turns by
+//!    trace (on any trace, with straights on either side) under `min_turn_deg` with a
+//!    radius its vertices do not hold (standard error at least the radius), joins the
+//!    straights (`merge_degenerate`). A straight turns by
 //!    the change of heading from where the curve before it ends to where the one after
 //!    it begins (`turn_straights`).
 //!
@@ -2118,21 +2119,33 @@ const INSIDE_SDS: f64 = 3.0;
 /// noise on a few vertices metres apart: over 1 200 synthetic laps at 2 m of noise,
 /// dropping them took the phantom arcs from 148 to 106 and those on straights from 35
 /// to 20. A dense trace's are mostly parts of a split turn: dropping them there lost up
-/// to 0.5 points of recall on logged laps (a vertex every 5 m).
+/// to 0.5 points of recall on logged laps (a vertex every 5 m). One with a straight on
+/// either side (`lone`) is no part of a split turn, and joins them on any trace: over
+/// 400 laps logged a vertex every 5 m (`fit-accuracy --courses 100 --logged-spacing-m 5`,
+/// seeds 7, 11, 13 and 17) the phantoms on straights went from 1 / 6 / 29 to 1 / 4 / 21
+/// at 0.5 / 1 / 2 m of noise, and 3 / 3 / 9 true turns went unfound that such an arc,
+/// turning under 10° of their 33–85°, had been matched to.
 fn merge_degenerate(raw: Vec<Segment>, options: &FitOptions, hand: bool) -> Vec<Segment> {
     let min_turn = options.min_turn_deg.to_radians();
-    // On a hand trace: under the minimum turn both ways, its radius not held.
-    let noise = |s: &Segment| {
+    // Under the minimum turn both ways, its radius not held: on a hand trace, or alone.
+    let noise = |s: &Segment, lone: bool| {
         let sweep_or_length = s
             .turn_rad
             .abs()
             .max(s.length_m / s.radius_m.unwrap_or(f64::INFINITY));
-        hand && sweep_or_length < min_turn && !s.holds_radius()
+        (hand || lone) && sweep_or_length < min_turn && !s.holds_radius()
     };
+    let curved = |j: Option<usize>| {
+        j.and_then(|j| raw.get(j))
+            .is_some_and(|t| t.kind != SegmentKind::Straight)
+    };
+    let lone: Vec<bool> = (0..raw.len())
+        .map(|i| !curved(i.checked_sub(1)) && !curved(Some(i + 1)))
+        .collect();
     let mut out: Vec<Segment> = Vec::with_capacity(raw.len());
-    for mut s in raw {
+    for (mut s, lone) in raw.into_iter().zip(lone) {
         if s.kind == SegmentKind::Arc
-            && (s.length_m < 1.0 || s.turn_rad.abs() < 0.5 * min_turn || noise(&s))
+            && (s.length_m < 1.0 || s.turn_rad.abs() < 0.5 * min_turn || noise(&s, lone))
         {
             s.kind = SegmentKind::Straight;
             s.radius_m = None;

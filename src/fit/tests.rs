@@ -1449,7 +1449,7 @@ fn seg(
 }
 
 #[test]
-fn a_small_arc_its_vertices_do_not_hold_is_straight_on_a_hand_trace() {
+fn a_small_arc_its_vertices_do_not_hold_is_straight_on_a_hand_trace_or_alone() {
     // As in a synthetic lap at 1 m of noise (seed 7, course 120): a 9.4 m arc, 1.2 m
     // long, turning 7°, with a standard error of 2.8·10⁷ m, on a straight.
     let lap = |arc: Segment| {
@@ -1467,8 +1467,20 @@ fn a_small_arc_its_vertices_do_not_hold_is_straight_on_a_hand_trace() {
     assert_eq!(merged[0].kind, SegmentKind::Straight);
     assert!((merged[0].length_m - 201.2).abs() < 1e-9);
     assert!((merged[0].turn_rad - 7.2_f64.to_radians()).abs() < 1e-12);
-    // A dense trace's such arc is part of a split turn: kept.
-    assert_eq!(merge_degenerate(lap(unheld), &options, false).len(), 3);
+    // So it is on a dense trace, with nothing but straights either side ...
+    assert_eq!(
+        merge_degenerate(lap(unheld.clone()), &options, false).len(),
+        1
+    );
+    // ... but next to another arc it is part of a split turn there: kept.
+    let split = vec![
+        seg(SegmentKind::Straight, 0.0, 100.0, 0.5, None),
+        unheld,
+        seg(SegmentKind::Arc, 101.2, 30.0, 40.0, Some((43.0, 2.0))),
+        seg(SegmentKind::Straight, 131.2, 100.0, -0.5, None),
+    ];
+    assert_eq!(merge_degenerate(split.clone(), &options, false).len(), 4);
+    assert_eq!(merge_degenerate(split, &options, true).len(), 3);
     // Kept: one its vertices hold, one turning the minimum, and one whose length over
     // radius turns far more than its ends deflect.
     for kept in [
