@@ -2234,8 +2234,10 @@ fn turn_straights(segs: &mut [Segment], w: &Work) {
         let s = &segs[i];
         let (a, b) = (point_at(w, s.start_m), point_at(w, s.end_m));
         let chord = (b[1] - a[1]).atan2(b[0] - a[0]);
-        let prev = curved.iter().rev().find(|&&j| j < i).copied();
-        let next = curved.iter().find(|&&j| j > i).copied();
+        // `curved` is in lap order and holds no straight: it splits about `i`.
+        let at = curved.partition_point(|&j| j < i);
+        let prev = at.checked_sub(1).map(|p| curved[p]);
+        let next = curved.get(at).copied();
         let (from, to) = if w.closed {
             (prev.unwrap_or(last), next.unwrap_or(first))
         } else {
