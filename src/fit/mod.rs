@@ -2167,8 +2167,9 @@ fn merge_degenerate(raw: Vec<Segment>, options: &FitOptions, hand: bool) -> Vec<
 
 /// The heading at the start and at the end of each curved segment (`None` for a
 /// straight): an arc's is its circle's tangent where it begins, turned by its sweep; a
-/// transition's is its arc's, turned back (or on) by its own turn, or where no arc
-/// adjoins it, its chord's direction less (or plus) half its turn.
+/// transition's is its own arc's (the neighbour of its radius), turned back (or on) by
+/// its own turn, or where that arc does not adjoin it, its chord's direction less (or
+/// plus) half its turn.
 fn curved_headings(segs: &[Segment], w: &Work) -> Vec<Option<(f64, f64)>> {
     let chord = |s: &Segment| {
         let (a, b) = (point_at(w, s.start_m), point_at(w, s.end_m));
@@ -2185,9 +2186,11 @@ fn curved_headings(segs: &[Segment], w: &Work) -> Vec<Option<(f64, f64)>> {
         let h_in = (p[1] - c[1]).atan2(p[0] - c[0]) + side * 0.5 * PI;
         (h_in, h_in + s.turn_rad)
     };
-    let arc_at = |i: Option<usize>| {
+    // A transition's own arc is the neighbour that reaches its radius (another turn's arc
+    // may touch its other end).
+    let arc_at = |i: Option<usize>, of: &Segment| {
         i.and_then(|i| segs.get(i))
-            .filter(|s| s.kind == SegmentKind::Arc)
+            .filter(|s| s.kind == SegmentKind::Arc && s.radius_m == of.radius_m)
     };
     (0..segs.len())
         .map(|i| {
@@ -2195,10 +2198,10 @@ fn curved_headings(segs: &[Segment], w: &Work) -> Vec<Option<(f64, f64)>> {
             match s.kind {
                 SegmentKind::Straight => None,
                 SegmentKind::Arc => Some(arc(s)),
-                SegmentKind::Transition => Some(if let Some(next) = arc_at(Some(i + 1)) {
+                SegmentKind::Transition => Some(if let Some(next) = arc_at(Some(i + 1), s) {
                     let h = arc(next).0;
                     (h - s.turn_rad, h)
-                } else if let Some(prev) = arc_at(i.checked_sub(1)) {
+                } else if let Some(prev) = arc_at(i.checked_sub(1), s) {
                     let h = arc(prev).1;
                     (h, h + s.turn_rad)
                 } else {

@@ -1699,3 +1699,38 @@ fn a_laps_segments_turn_through_one_whole_turn_and_its_straights_through_little(
         }
     }
 }
+
+#[test]
+fn a_transition_takes_its_headings_from_its_own_arc_though_another_touches_it() {
+    // Along the x axis, so each arc, centred due north of where it starts, starts
+    // heading east and turns left by its length over its radius.
+    let w = Work::new(&course(
+        vec![[0.0, 0.0], [500.0, 0.0], [1000.0, 0.0]],
+        false,
+    ));
+    let arc = |start_m: f64, length_m: f64, r: f64| {
+        let mut s = seg(
+            SegmentKind::Arc,
+            start_m,
+            length_m,
+            (length_m / r).to_degrees(),
+            Some((r, 1.0)),
+        );
+        s.centre = Some([start_m, r]);
+        s
+    };
+    // An 80 m arc's exit clothoid, turning 3°, then straight into a 40 m arc.
+    let segs = vec![
+        seg(SegmentKind::Straight, 0.0, 100.0, 0.0, None),
+        arc(100.0, 30.0, 80.0),
+        seg(SegmentKind::Transition, 130.0, 10.0, 3.0, Some((80.0, 1.0))),
+        arc(140.0, 20.0, 40.0),
+        seg(SegmentKind::Straight, 160.0, 100.0, 0.0, None),
+    ];
+    let heads = curved_headings(&segs, &w);
+    let (own_in, own_out) = heads[1].expect("an arc has headings");
+    assert!(own_in.abs() < 1e-12 && (own_out - 30.0 / 80.0).abs() < 1e-12);
+    let (t_in, t_out) = heads[2].expect("a transition has headings");
+    assert!((t_in - own_out).abs() < 1e-12, "{t_in} against {own_out}");
+    assert!((t_out - own_out - 3f64.to_radians()).abs() < 1e-12);
+}
