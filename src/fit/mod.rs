@@ -284,8 +284,7 @@ impl Work {
     }
 
     fn heading(&self, k: usize) -> f64 {
-        let (a, b) = (self.pts[k], self.pts[k + 1]);
-        (b[1] - a[1]).atan2(b[0] - a[0])
+        bearing(self.pts[k], self.pts[k + 1])
     }
 
     /// The vertices `first..=last` of a turn and one more on either side, a dense trace's
@@ -315,6 +314,20 @@ impl Work {
             }
         }
         best.1
+    }
+}
+
+/// The direction from `a` to `b`, radians anticlockwise from +x.
+fn bearing(a: [f64; 2], b: [f64; 2]) -> f64 {
+    (b[1] - a[1]).atan2(b[0] - a[0])
+}
+
+/// The way a segment turning `turn_rad` turns (left for none).
+fn direction_of(turn_rad: f64) -> Direction {
+    if turn_rad >= 0.0 {
+        Direction::Left
+    } else {
+        Direction::Right
     }
 }
 
@@ -1202,11 +1215,7 @@ fn fit_measured(
         Segment {
             index: 0,
             kind: SegmentKind::Straight,
-            direction: if turn >= 0.0 {
-                Direction::Left
-            } else {
-                Direction::Right
-            },
+            direction: direction_of(turn),
             radius_m: None,
             radius_se_m: None,
             centre: None,
@@ -2171,10 +2180,6 @@ fn merge_degenerate(raw: Vec<Segment>, options: &FitOptions, hand: bool) -> Vec<
 /// its own turn, or where that arc does not adjoin it, its chord's direction less (or
 /// plus) half its turn.
 fn curved_headings(segs: &[Segment], w: &Work) -> Vec<Option<(f64, f64)>> {
-    let chord = |s: &Segment| {
-        let (a, b) = (point_at(w, s.start_m), point_at(w, s.end_m));
-        (b[1] - a[1]).atan2(b[0] - a[0])
-    };
     let arc = |s: &Segment| {
         let c = s.centre.expect("an arc has a centre");
         let p = point_at(w, s.start_m);
@@ -2205,12 +2210,17 @@ fn curved_headings(segs: &[Segment], w: &Work) -> Vec<Option<(f64, f64)>> {
                     let h = arc(prev).1;
                     (h, h + s.turn_rad)
                 } else {
-                    let h = chord(s);
+                    let h = chord_heading(s, w);
                     (h - 0.5 * s.turn_rad, h + 0.5 * s.turn_rad)
                 }),
             }
         })
         .collect()
+}
+
+/// The direction of a segment's chord on the working polyline, radians.
+fn chord_heading(s: &Segment, w: &Work) -> f64 {
+    bearing(point_at(w, s.start_m), point_at(w, s.end_m))
 }
 
 /// Sets each straight's turn to the change of heading from where the curve before it
@@ -2234,33 +2244,25 @@ fn turn_straights(segs: &mut [Segment], w: &Work) {
         if heads[i].is_some() {
             continue;
         }
-        let s = &segs[i];
-        let (a, b) = (point_at(w, s.start_m), point_at(w, s.end_m));
-        let chord = (b[1] - a[1]).atan2(b[0] - a[0]);
         // `curved` is in lap order and holds no straight: it splits about `i`.
         let at = curved.partition_point(|&j| j < i);
-        let prev = at.checked_sub(1).map(|p| curved[p]);
-        let next = curved.get(at).copied();
-        let (from, to) = if w.closed {
-            (prev.unwrap_or(last), next.unwrap_or(first))
-        } else {
-            (prev.unwrap_or(usize::MAX), next.unwrap_or(usize::MAX))
-        };
-        let end_of = |j: usize| heads.get(j).copied().flatten().map_or(chord, |h| h.1);
-        let start_of = |j: usize| heads.get(j).copied().flatten().map_or(chord, |h| h.0);
-        let split_tail = w.closed && i == n - 1 && n >= 2 && heads[0].is_none();
-        let turn = if split_tail {
-            0.0
-        } else {
-            wrap(start_of(to) - end_of(from))
-        };
+        let (mut prev, mut next) = (
+            at.checked_sub(1).map(|p| curved[p]),
+            curved.get(at).copied(),
+        );
+        if w.closed {
+            prev = prev.or(Some(last));
+            next = next.or(Some(first));
+        }
+        // `curved` is not empty, so only an open course's end lacks a neighbour.
+        let chord = || chord_heading(&segs[i], w);
+        let from = prev.and_then(|j| heads[j]).map_or_else(chord, |h| h.1);
+        let to = next.and_then(|j| heads[j]).map_or_else(chord, |h| h.0);
+        let split_tail = w.closed && i == n - 1 && heads[0].is_none();
+        let turn = if split_tail { 0.0 } else { wrap(to - from) };
         let s = &mut segs[i];
         s.turn_rad = turn;
-        s.direction = if turn >= 0.0 {
-            Direction::Left
-        } else {
-            Direction::Right
-        };
+        s.direction = direction_of(turn);
     }
 }
 
@@ -2601,10 +2603,7 @@ fn find_runs(
 /// The heading change at each of a polyline's `m` vertices `kp(0..m)` (none at the two
 /// ends), radians.
 fn heading_changes(m: usize, kp: &dyn Fn(usize) -> [f64; 2]) -> Vec<f64> {
-    let head = |i: usize| {
-        let (a, b) = (kp(i), kp(i + 1));
-        (b[1] - a[1]).atan2(b[0] - a[0])
-    };
+    let head = |i: usize| bearing(kp(i), kp(i + 1));
     (0..m)
         .map(|i| {
             if i == 0 || i + 1 == m {
