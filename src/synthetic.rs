@@ -445,6 +445,12 @@ pub struct Accuracy {
     pub unresolved: usize,
     /// Share of the other arcs found.
     pub recall_resolved: f64,
+    /// True turns holding an arc of at least 30°: each a run of arcs and transitions
+    /// one way between straights or turns the other way ([`turns_of`]), so a compound
+    /// turn is one turn and a chicane two.
+    pub turns: usize,
+    /// Share of them found: at least one of their arcs of 30° or more found.
+    pub turn_recall: f64,
     /// Fitted arcs with no true curve within 20 m of their middle.
     pub phantoms: usize,
     /// Of those, the ones no true curve comes within 10 m of anywhere along them
@@ -623,6 +629,31 @@ fn match_tolerance_m(arc: &TrueArc) -> f64 {
     0.35 * arc.radius_m * arc.turn_rad.abs() + 10.0
 }
 
+/// The turn each piece belongs to: consecutive arcs and transitions turning one way
+/// share one, which a straight or a change of direction ends (`None` for straights).
+pub fn turns_of(pieces: &[Piece]) -> Vec<Option<usize>> {
+    let sign = |p: &Piece| match *p {
+        Piece::Straight(_) => 0.0,
+        Piece::Arc(_, t) => t.signum(),
+        Piece::Transition(_, a, b) => (a + b).signum(),
+    };
+    let mut out = Vec::with_capacity(pieces.len());
+    let (mut next, mut last) = (0usize, 0.0);
+    for p in pieces {
+        let s = sign(p);
+        if s == 0.0 {
+            out.push(None);
+        } else {
+            if s != last {
+                next += 1;
+            }
+            out.push(Some(next - 1));
+        }
+        last = s;
+    }
+    out
+}
+
 /// Which fitted arc, if any, is each true arc found as: `fitted` holds each fitted
 /// arc's middle and signed turn. A fitted arc turning the same way with its middle
 /// within [`match_tolerance_m`] of a true arc's is a candidate for it; each fitted arc
@@ -738,6 +769,7 @@ pub fn accuracy_of(courses: usize, seed: u64, tracing: Tracing, options: &FitOpt
     let (mut arcs_total, mut found, mut phantoms, mut covered) = (0usize, 0usize, 0usize, 0usize);
     let mut phantoms_on_straights = 0usize;
     let (mut unresolved, mut unresolved_found) = (0usize, 0usize);
+    let (mut turns_total, mut turns_found) = (0usize, 0usize);
     let (mut mileage_errs, mut interval_hits, mut widths) = (Vec::new(), 0usize, Vec::new());
     let mut oracle_mileage_errs = Vec::new();
     // Per vertex class: found, covered, tighter.
@@ -778,6 +810,15 @@ pub fn accuracy_of(courses: usize, seed: u64, tracing: Tracing, options: &FitOpt
             .map(|(i, m)| (*m, fitted.segments[*i].turn_rad))
             .collect();
         let matches = match_arcs(&scored, &fitted_turns);
+        // Per turn holding a scored arc: whether any of them is found.
+        let turn_of = turns_of(&syn.pieces);
+        let mut turn_found: std::collections::BTreeMap<usize, bool> = Default::default();
+        for (arc, matched) in scored.iter().zip(&matches) {
+            let turn = turn_of[arc.piece].expect("an arc belongs to a turn");
+            *turn_found.entry(turn).or_default() |= matched.is_some();
+        }
+        turns_total += turn_found.len();
+        turns_found += turn_found.values().filter(|&&f| f).count();
         for (arc, matched) in scored.iter().zip(matches) {
             arcs_total += 1;
             let resolved = !unresolved_half(&syn, arc.piece, noise_m);
@@ -858,6 +899,8 @@ pub fn accuracy_of(courses: usize, seed: u64, tracing: Tracing, options: &FitOpt
         unresolved,
         recall_resolved: (found - unresolved_found) as f64
             / (arcs_total - unresolved).max(1) as f64,
+        turns: turns_total,
+        turn_recall: turns_found as f64 / turns_total.max(1) as f64,
         phantoms,
         phantoms_on_straights,
         radius_err: (quantile(&mut errs.clone(), 0.5), quantile(&mut errs, 0.9)),
@@ -907,6 +950,45 @@ mod tests {
         // A fitted arc turning the other way, or too far, is no candidate.
         let fitted = [([1.0, 0.0], -0.9), ([46.0, 0.0], 0.9)];
         assert_eq!(match_arcs(&[&wide], &fitted), [None]);
+    }
+
+    #[test]
+    fn a_compound_turn_is_one_turn_and_a_chicane_two() {
+        let (left, right) = (1.0, -1.0);
+        let pieces = [
+            Piece::Straight(100.0),
+            // A compound left turn.
+            Piece::Arc(20.0, left),
+            Piece::Arc(50.0, left),
+            Piece::Straight(100.0),
+            // A chicane: right, then left.
+            Piece::Arc(30.0, right),
+            Piece::Arc(30.0, left),
+            Piece::Straight(100.0),
+            // A transitioned left turn, then, after a straight, another.
+            Piece::Transition(10.0, 0.0, 0.02),
+            Piece::Arc(50.0, left),
+            Piece::Transition(10.0, 0.02, 0.0),
+            Piece::Straight(100.0),
+            Piece::Arc(40.0, left),
+        ];
+        assert_eq!(
+            turns_of(&pieces),
+            [
+                None,
+                Some(0),
+                Some(0),
+                None,
+                Some(1),
+                Some(2),
+                None,
+                Some(3),
+                Some(3),
+                Some(3),
+                None,
+                Some(4)
+            ]
+        );
     }
 
     #[test]

@@ -621,6 +621,13 @@ fn synthetic_accuracy_holds_its_measured_floor() {
         .map(|c| c.coverage * c.arcs as f64)
         .sum();
     assert!((held / found as f64 - a.se_coverage).abs() < 1e-9, "{a:?}");
+    // A turn is found by one of its arcs: a compound turn's two arcs make one turn, so
+    // there are fewer turns than arcs (this sample has compound turns), at least one
+    // arc found for each turn found, and at most one arc unfound beyond each turn's first.
+    let turns_found = (a.turn_recall * a.turns as f64).round() as usize;
+    assert!(a.turns < a.arcs, "{a:?}");
+    assert!(turns_found <= found, "{a:?}");
+    assert!(found <= turns_found + (a.arcs - a.turns), "{a:?}");
 }
 
 #[test]
