@@ -84,7 +84,9 @@
 //! 5. **Extents.** An arc runs between its tangent points on the neighbouring lines
 //!    (where it heads along a line whose few vertices put its centre beyond it,
 //!    `arc_end_at`; or the middle of the edge to a neighbouring arc); straights fill the
-//!    rest, so the segments' lengths add up to the course length exactly. On a hand
+//!    rest, so the segments' lengths add up to the course length exactly. Where two
+//!    turns' arcs overlap, neither reaches over the other turn's end vertex, and they
+//!    meet halfway across what overlap is left. On a hand
 //!    trace a turn's arcs are then shortened, about their middles, until together they
 //!    turn (length over radius) no further than the turn's lines deflect
 //!    (`clip_to_deflection`).
@@ -847,8 +849,17 @@ fn fit_measured(
     if !measured {
         clip_to_deflection(&mut arcs, &turns);
     }
-    // Neighbouring arcs must not overlap.
+    // Neighbouring arcs must not overlap. Where two turns' arcs do, neither reaches over
+    // the other's end vertex, which is that turn's: held tangent to a chord through the
+    // vertices where a chicane's halves meet, one half's arc can end past the other's
+    // vertex, and halving the overlap then left the other half a metre or so.
     for k in 1..arcs.len() {
+        if arcs[k - 1].s_out > arcs[k].s_in && arcs[k - 1].run_index != arcs[k].run_index {
+            let next_first = w.s[keep[arcs[k].run.first]];
+            let prev_last = w.s[keep[arcs[k - 1].run.last]];
+            arcs[k - 1].s_out = arcs[k - 1].s_out.min(next_first.max(prev_last));
+            arcs[k].s_in = arcs[k].s_in.max(prev_last.min(next_first));
+        }
         if arcs[k - 1].s_out > arcs[k].s_in {
             let mid = 0.5 * (arcs[k - 1].s_out + arcs[k].s_in);
             arcs[k - 1].s_out = mid;

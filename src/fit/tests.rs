@@ -1734,3 +1734,37 @@ fn a_transition_takes_its_headings_from_its_own_arc_though_another_touches_it() 
     assert!((t_in - own_out).abs() < 1e-12, "{t_in} against {own_out}");
     assert!((t_out - own_out - 3f64.to_radians()).abs() < 1e-12);
 }
+
+#[test]
+fn a_chicanes_first_arc_ends_before_the_second_halfs_vertex() {
+    // A chicane from a synthetic hand trace at 0.5 m of noise (seed 7, lap 201): an 80 m
+    // left turning 25° (the vertices at 20 and 13 m edges) and a 23 m right turning 37°
+    // drawn as one vertex that turns 40° (then two 4 and 5 m on), between straights of
+    // 352 and 217 m. The left's arc, held tangent to the chord through the halves' end
+    // vertices, reached 7 m past the right's vertex, and overlapping arcs met halfway
+    // between where each claimed to end: the right kept 1 m and joined the straights.
+    let pts = vec![
+        [0.0, 0.0],
+        [152.77, 1.05],
+        [350.18, 0.70],
+        [369.87, 3.92],
+        [382.85, 7.06],
+        [389.96, 11.07],
+        [393.41, 10.44],
+        [398.69, 9.48],
+        [533.70, -17.55],
+        [611.71, -34.64],
+    ];
+    let c = course(pts.clone(), false);
+    let f = fit_at(&c, 0.5);
+    let s_at = |i: usize| crate::course::polyline_length(&pts[..=i], false);
+    let (right, _) = arc_nearest(&c, &f, pts[5]).expect("an arc");
+    assert!(right.turn_rad < -20f64.to_radians(), "{:?}", f.segments);
+    // The left arc ends by the right's vertex, and the right starts after the left's
+    // last vertex.
+    let left = &f.segments[right.index - 1];
+    assert_eq!(left.kind, SegmentKind::Arc, "{:?}", f.segments);
+    assert!(left.turn_rad > 20f64.to_radians(), "{:?}", f.segments);
+    assert!(left.end_m <= s_at(5) + 1e-9, "{:?}", f.segments);
+    assert!(right.start_m >= s_at(4) - 1e-9, "{:?}", f.segments);
+}

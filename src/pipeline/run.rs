@@ -68,7 +68,7 @@ fn par_map<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> 
 /// Stage versions: bump one when its code changes what it computes.
 pub const STAGE_VERSIONS: [(&str, u32); 8] = [
     ("ingest", 1),
-    ("fit", 56),
+    ("fit", 57),
     ("weights", 5),
     ("optimize", 1),
     ("mileage", 3),
