@@ -78,7 +78,7 @@ pub(super) fn curved_headings(segs: &[Segment], w: &Work) -> Vec<Option<(f64, f6
         } else {
             -1.0
         };
-        let h_in = (p[1] - c[1]).atan2(p[0] - c[0]) + side * 0.5 * PI;
+        let h_in = bearing(c, p) + side * 0.5 * PI;
         (h_in, h_in + s.turn_rad)
     };
     // A transition's own arc is the neighbour that reaches its radius (another turn's arc

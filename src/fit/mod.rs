@@ -857,8 +857,9 @@ fn fit_measured(
         if arcs[k - 1].s_out > arcs[k].s_in && arcs[k - 1].run_index != arcs[k].run_index {
             let next_first = w.s[keep[arcs[k].run.first]];
             let prev_last = w.s[keep[arcs[k - 1].run.last]];
-            arcs[k - 1].s_out = arcs[k - 1].s_out.min(next_first.max(prev_last));
-            arcs[k].s_in = arcs[k].s_in.max(prev_last.min(next_first));
+            // Runs follow one another: `prev_last < next_first`.
+            arcs[k - 1].s_out = arcs[k - 1].s_out.min(next_first);
+            arcs[k].s_in = arcs[k].s_in.max(prev_last);
         }
         if arcs[k - 1].s_out > arcs[k].s_in {
             let mid = 0.5 * (arcs[k - 1].s_out + arcs[k].s_in);
@@ -916,10 +917,7 @@ fn fit_measured(
             raw.push(straight(cursor, a.s_in, lines[a.run_index]));
         }
         let c = &a.circle;
-        let ang = |s: f64| {
-            let p = point_at(&w, s);
-            (p[1] - c.centre[1]).atan2(p[0] - c.centre[0])
-        };
+        let ang = |s: f64| bearing(c.centre, point_at(&w, s));
         let mut sweep = wrap(ang(a.s_out) - ang(a.s_in));
         // Unwrap to the turn's own heading change (hairpins pass 180°).
         while (sweep - a.run.turn).abs() > PI {
@@ -951,11 +949,7 @@ fn fit_measured(
         } else {
             (c.unit_covariance[2][2] * scale * scale + a.model_var_m2).sqrt()
         };
-        let direction = if a.run.sign > 0.0 {
-            Direction::Left
-        } else {
-            Direction::Right
-        };
+        let direction = direction_of(a.run.sign);
         // The lap's bookkeeping above may have moved the ends: keep the arc inside them.
         let inner = a.transition.map(|(t_in, t_out)| {
             let t_in = t_in.clamp(a.s_in, a.s_out);
