@@ -10,7 +10,7 @@
 //! along the direction of travel, `Fy·sin α`: the work a slipping tire does per metre
 //! driven. It gives far smaller losses, second order in the slip angle.
 
-use crate::linkage::{track_error_total, BeyondLock, Chassis, Linkage};
+use crate::linkage::{BeyondLock, Chassis, Linkage, Steering};
 use crate::weights::Weights;
 
 /// How lateral force becomes lost mileage.
@@ -77,38 +77,52 @@ pub struct MileageLoss {
 /// ```
 pub fn mileage_loss(
     chassis: &Chassis,
-    linkage: &Linkage,
+    linkage: &dyn Steering,
     weights: &Weights,
     energy: &Energy,
     model: LossModel,
 ) -> Result<MileageLoss, BeyondLock> {
-    let errors = track_error_total(chassis, linkage, weights)?;
-    let turns: Vec<TurnLoss> = errors
-        .turns
-        .iter()
-        .map(|&(radius_m, weight, slip_rad)| {
-            let lateral_force_n = energy.cornering_stiffness_n_per_rad * slip_rad.abs();
-            let drag_force_n = match model {
-                LossModel::Paper => lateral_force_n,
-                LossModel::Induced => lateral_force_n * slip_rad.abs().sin(),
-            };
-            TurnLoss {
-                radius_m,
-                weight,
-                slip_rad,
-                lateral_force_n,
-                drag_force_n,
-            }
-        })
-        .collect();
+    let mut e_total_rad = 0.0;
+    let mut turns = Vec::with_capacity(weights.turns().len());
+    for t in weights.turns() {
+        // One turn driven one way, or half each way when its direction is not known.
+        let errors = crate::linkage::turn_errors(chassis, linkage, t)?;
+        let (mut slip_rad, mut abs_rad, mut lateral_force_n, mut drag_force_n) =
+            (0.0, 0.0, 0.0, 0.0);
+        for (share, e) in errors {
+            let f = energy.cornering_stiffness_n_per_rad * e.abs();
+            slip_rad += share * e;
+            abs_rad += share * e.abs();
+            lateral_force_n += share * f;
+            drag_force_n += share * model.drag_n(f, e);
+        }
+        e_total_rad += t.weight * abs_rad;
+        turns.push(TurnLoss {
+            radius_m: t.radius_m,
+            weight: t.weight,
+            slip_rad,
+            lateral_force_n,
+            drag_force_n,
+        });
+    }
     let scrub_n: f64 = turns.iter().map(|t| t.weight * t.drag_force_n).sum();
     let mpg_lost = energy.mileage_mpg * scrub_n / energy.drag_n;
     Ok(MileageLoss {
         mpg_lost,
         mpg_lost_pct: 100.0 * mpg_lost / energy.mileage_mpg,
-        e_total_rad: errors.e_total_rad,
+        e_total_rad,
         turns,
     })
+}
+
+impl LossModel {
+    /// The part of a wheel's lateral force `lateral_n` at slip `slip_rad` charged as drag.
+    pub fn drag_n(self, lateral_n: f64, slip_rad: f64) -> f64 {
+        match self {
+            Self::Paper => lateral_n,
+            Self::Induced => lateral_n * slip_rad.abs().sin(),
+        }
+    }
 }
 
 /// How precisely a design must be built: the extra mileage lost per unit of error.
@@ -128,8 +142,9 @@ pub const SENSITIVITY_AA_STEP_DEG: f64 = 0.1;
 /// Mileage lost by building `linkage` off by 1 mm of tie rod or 0.1° of Ackermann angle,
 /// per unit of error: the worse of the two directions, `(M(x ± h) − M(x)) / h`. At an
 /// optimum both directions lose, so this is the price of the build tolerance. The
-/// perturbed design stays a symmetric trapezoid (the error is in the design, not a toe
-/// misalignment); a direction whose design cannot be built or steered is skipped.
+/// perturbed design stays a symmetric trapezoid in the same layout (the error is in the
+/// design, not a toe misalignment); a direction whose design cannot be built or steered
+/// is skipped.
 pub fn sensitivity(
     chassis: &Chassis,
     linkage: &Linkage,
@@ -137,20 +152,37 @@ pub fn sensitivity(
     energy: &Energy,
     model: LossModel,
 ) -> Result<Sensitivity, BeyondLock> {
-    let base = mileage_loss(chassis, linkage, weights, energy, model)?.mpg_lost;
+    mileage_loss(chassis, linkage, weights, energy, model)?;
+    Ok(sensitivity_of(linkage, |l| {
+        mileage_loss(chassis, l, weights, energy, model)
+            .ok()
+            .map(|m| m.mpg_lost)
+    })
+    .expect("the design itself steers the course"))
+}
+
+/// [`sensitivity`] for any loss function of the design (a season's mean, say); `None`
+/// when the design itself has no loss.
+pub fn sensitivity_of(
+    linkage: &Linkage,
+    loss: impl Fn(&Linkage) -> Option<f64>,
+) -> Option<Sensitivity> {
+    let base = loss(linkage)?;
     let t = linkage.track_m();
     let worst = |designs: [Option<Linkage>; 2], step: f64| {
         designs
             .into_iter()
             .flatten()
-            .filter_map(|l| mileage_loss(chassis, &l, weights, energy, model).ok())
-            .map(|m| (m.mpg_lost - base) / step)
+            .filter_map(|l| loss(&l))
+            .map(|m| (m - base) / step)
             .fold(f64::NEG_INFINITY, f64::max)
     };
-    let r3 = |d: f64| Linkage::from_tie_rod(t, linkage.r3_m() + d, linkage.aa_rad()).ok();
-    let aa = |d: f64| Linkage::from_tie_rod(t, linkage.r3_m(), linkage.aa_rad() + d).ok();
+    // The layout kept, R2 from Eq. 3.
+    let at = |r3: f64, aa: f64| Linkage::from_tie_rod_in(linkage.layout(), t, r3, aa).ok();
+    let r3 = |d: f64| at(linkage.r3_m() + d, linkage.aa_rad());
+    let aa = |d: f64| at(linkage.r3_m(), linkage.aa_rad() + d);
     let h = SENSITIVITY_AA_STEP_DEG.to_radians();
-    Ok(Sensitivity {
+    Some(Sensitivity {
         mpg_per_mm_r3: worst([r3(SENSITIVITY_R3_STEP_M), r3(-SENSITIVITY_R3_STEP_M)], 1.0),
         mpg_per_deg_aa: worst([aa(h), aa(-h)], SENSITIVITY_AA_STEP_DEG),
     })
@@ -430,5 +462,41 @@ mod tests {
         let drawn = few.with_radius_se([Some(3.0)]);
         let (lo, hi) = loss_interval(&ch, &l, &drawn, &e, LossModel::Paper, 1).unwrap();
         assert!(lo < m && m < hi, "{lo} {m} {hi}");
+    }
+
+    #[test]
+    fn a_symmetric_linkage_loses_the_same_whichever_way_the_turns_go() {
+        use crate::fit::Direction;
+        use crate::linkage::{BuiltLinkage, Layout, Pickups};
+        let (ch, _, e) = crate::synthetic::benchmark_car();
+        let rows = [
+            (Some(9.0), 40.0),
+            (Some(25.0), 70.0),
+            (Some(60.0), 100.0),
+            (None, 800.0),
+        ];
+        let plain = Weights::from_rows(rows).unwrap();
+        let directed =
+            plain
+                .clone()
+                .with_directions([Some(Direction::Left), Some(Direction::Right), None]);
+        for layout in [Layout::Behind, Layout::Ahead] {
+            let l = Linkage::from_arm_in(layout, ch.track_m(), 0.06, 14f64.to_radians()).unwrap();
+            for model in [LossModel::Paper, LossModel::Induced] {
+                // Bit for bit: the direction of a turn is nothing to a symmetric linkage.
+                let a = mileage_loss(&ch, &l, &plain, &e, model).unwrap();
+                let b = mileage_loss(&ch, &l, &directed, &e, model).unwrap();
+                assert_eq!(a, b);
+                // Its pickups built exactly make the same linkage, to round-off.
+                let built = BuiltLinkage::new(&Pickups::of(&l)).unwrap();
+                let c = mileage_loss(&ch, &built, &directed, &e, model).unwrap();
+                assert!(
+                    (a.mpg_lost - c.mpg_lost).abs() < 1e-9 * a.mpg_lost,
+                    "{} vs {}",
+                    a.mpg_lost,
+                    c.mpg_lost
+                );
+            }
+        }
     }
 }

@@ -75,22 +75,24 @@ impl PacejkaCornering {
     }
 }
 
+/// The paper's Michelin 45-75R16 coefficients, for tests across the crate.
+#[cfg(test)]
+pub(crate) fn michelin() -> PacejkaCornering {
+    PacejkaCornering {
+        a30: 57.806,
+        a31: 15.101,
+        a40: -0.082,
+        a41: 0.186,
+        validity: Validity {
+            load_kn: (0.3, 0.6),
+            pressure_bar: (4.0, 6.0),
+        },
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn michelin() -> PacejkaCornering {
-        PacejkaCornering {
-            a30: 57.806,
-            a31: 15.101,
-            a40: -0.082,
-            a41: 0.186,
-            validity: Validity {
-                load_kn: (0.3, 0.6),
-                pressure_bar: (4.0, 6.0),
-            },
-        }
-    }
 
     #[test]
     fn units_agree() {

@@ -15,6 +15,12 @@
 //!
 //! Lock (Eq. 11) is reached when the tie rod and the inside arm are collinear,
 //! `e = R3 + R4`, i.e. `sin(δlock − AA) = ((R3 + R4)² − T² − R4²) / (2 T R4)`.
+//!
+//! [`Layout::Ahead`] mirrors the mechanism front to back: the arms point forwards and
+//! outwards, the tie rod `R3 = T + 2 R2 sin AA` runs ahead of the axle. The driven arm end
+//! then sits at `d = (T − R2 sin(δo − AA), R2 cos(δo − AA))`, `e` shrinks as the wheels
+//! turn, the inside arm lies counter-clockwise of `d` (`δi = atan2(d) + ψ − 90° − AA`),
+//! and lock comes at `e = R3 − R4`.
 
 use super::Chassis;
 use std::f64::consts::FRAC_PI_2;
@@ -64,6 +70,50 @@ pub enum LinkageError {
     },
 }
 
+/// Where the tie rod runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Layout {
+    /// Behind the axle, arms pointing backwards and inwards (`R3 < T`): the paper's Fig. 4.
+    Behind,
+    /// Ahead of the axle, arms pointing forwards and outwards (`R3 > T`).
+    Ahead,
+}
+
+impl Layout {
+    /// Its name at the edge: `behind` or `ahead`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Behind => "behind",
+            Self::Ahead => "ahead",
+        }
+    }
+
+    /// The layout a name at the edge stands for.
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "behind" => Some(Self::Behind),
+            "ahead" => Some(Self::Ahead),
+            _ => None,
+        }
+    }
+
+    /// Where the tie rod runs, in words: `behind the axle` or `ahead of the axle`.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Self::Behind => "behind the axle",
+            Self::Ahead => "ahead of the axle",
+        }
+    }
+
+    /// `+1` behind the axle, `−1` ahead: the sign of `T − R3`.
+    fn sign(self) -> f64 {
+        match self {
+            Self::Behind => 1.0,
+            Self::Ahead => -1.0,
+        }
+    }
+}
+
 /// Which way the vehicle turns.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Turn {
@@ -82,10 +132,12 @@ pub struct WheelAngles {
     pub right_rad: f64,
 }
 
-/// A trapezoidal steering four-bar that can be built: `0 < R3 < T`, `0 < AA < 90°`,
-/// and `R2 = R4` from Eq. 3. Invalid linkages cannot be constructed.
+/// A symmetric trapezoidal steering four-bar that can be built: `0 < AA < 90°`,
+/// `R2 = R4`, and `R3 = T ∓ 2 R2 sin AA` (Eq. 3; `0 < R3 < T` behind the axle, `R3 > T`
+/// ahead of it). Invalid linkages cannot be constructed.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Linkage {
+    layout: Layout,
     track_m: f64,
     r2_m: f64,
     r3_m: f64,
@@ -110,14 +162,52 @@ impl Linkage {
             return Err(LinkageError::TieRod { r3_m, track_m });
         }
         let r2_m = (track_m - r3_m) / (2.0 * aa_rad.sin());
-        Ok(Self::build(track_m, r2_m, r3_m, aa_rad))
+        Ok(Self::build(Layout::Behind, track_m, r2_m, r3_m, aa_rad))
     }
 
-    /// A linkage given its steering-arm length `R2` and Ackermann angle; `R3` follows
-    /// from Eq. 3. Arms so long that `R3 ≤ 0` cannot assemble.
+    /// A linkage in `layout` given its tie-rod length `R3` (below the track behind the
+    /// axle, above it ahead) and Ackermann angle; `R2 = |T − R3| / (2 sin AA)`.
+    pub fn from_tie_rod_in(
+        layout: Layout,
+        track_m: f64,
+        r3_m: f64,
+        aa_rad: f64,
+    ) -> Result<Self, LinkageError> {
+        match layout {
+            Layout::Behind => Self::from_tie_rod(track_m, r3_m, aa_rad),
+            Layout::Ahead => {
+                check_track_and_angle(track_m, aa_rad)?;
+                if !(r3_m.is_finite() && r3_m > track_m) {
+                    return Err(LinkageError::TieRod { r3_m, track_m });
+                }
+                let r2_m = (r3_m - track_m) / (2.0 * aa_rad.sin());
+                Ok(Self::build(Layout::Ahead, track_m, r2_m, r3_m, aa_rad))
+            }
+        }
+    }
+
+    /// A linkage behind the axle given its steering-arm length `R2` and Ackermann angle;
+    /// `R3` follows from Eq. 3. Arms so long that `R3 ≤ 0` cannot assemble.
     pub fn from_arm(track_m: f64, r2_m: f64, aa_rad: f64) -> Result<Self, LinkageError> {
+        Self::from_arm_in(Layout::Behind, track_m, r2_m, aa_rad)
+    }
+
+    /// A linkage in `layout` given its steering-arm length `R2` and Ackermann angle:
+    /// `R3 = T − 2 R2 sin AA` behind the axle, `T + 2 R2 sin AA` ahead of it.
+    ///
+    /// ```
+    /// use ackertrack::linkage::{Layout, Linkage};
+    /// let l = Linkage::from_arm_in(Layout::Ahead, 0.6255, 0.06, 11f64.to_radians()).unwrap();
+    /// assert!(l.r3_m() > 0.6255);
+    /// ```
+    pub fn from_arm_in(
+        layout: Layout,
+        track_m: f64,
+        r2_m: f64,
+        aa_rad: f64,
+    ) -> Result<Self, LinkageError> {
         check_track_and_angle(track_m, aa_rad)?;
-        let r3_m = track_m - 2.0 * r2_m * aa_rad.sin();
+        let r3_m = track_m - layout.sign() * 2.0 * r2_m * aa_rad.sin();
         if !(r2_m.is_finite() && r2_m > 0.0 && r3_m > 0.0) {
             return Err(LinkageError::Arms {
                 r2_m,
@@ -126,16 +216,21 @@ impl Linkage {
                 r3_m,
             });
         }
-        Ok(Self::build(track_m, r2_m, r3_m, aa_rad))
+        Ok(Self::build(layout, track_m, r2_m, r3_m, aa_rad))
     }
 
-    fn build(track_m: f64, r2_m: f64, r3_m: f64, aa_rad: f64) -> Self {
+    fn build(layout: Layout, track_m: f64, r2_m: f64, r3_m: f64, aa_rad: f64) -> Self {
         let (sin_aa, cos_aa) = aa_rad.sin_cos();
-        let reach = r3_m + r2_m;
-        let s = (reach * reach - track_m * track_m - r2_m * r2_m) / (2.0 * track_m * r2_m);
-        // 0 < R3 < T guarantees -1 <= s < 1 (see the module docs); clamp rounding only.
+        // Lock where `e` reaches R3 + R4 (behind) or R3 − R4 (ahead), with
+        // e² = T² + R2² ± 2 T R2 sin(δo − AA).
+        let reach = r3_m + layout.sign() * r2_m;
+        let s = layout.sign() * (reach * reach - track_m * track_m - r2_m * r2_m)
+            / (2.0 * track_m * r2_m);
+        // Behind, 0 < R3 < T guarantees -1 <= s < 1; ahead, s > 1 means long arms that
+        // never lock before the driven arm is square to the axle. Clamp to that.
         let lock_outside_rad = aa_rad + s.clamp(-1.0, 1.0).asin();
         Self {
+            layout,
             track_m,
             r2_m,
             r3_m,
@@ -146,6 +241,10 @@ impl Linkage {
         }
     }
 
+    /// Where the tie rod runs.
+    pub fn layout(&self) -> Layout {
+        self.layout
+    }
     /// The track `T = R1` this linkage was built for, metres.
     pub fn track_m(&self) -> f64 {
         self.track_m
@@ -215,18 +314,20 @@ impl Linkage {
         // sin and cos of (δo − AA).
         let sd = s * self.cos_aa - c * self.sin_aa;
         let cd = c * self.cos_aa + s * self.sin_aa;
-        // Driven arm end, seen from the inside kingpin.
-        let dx = t + r2 * sd;
-        let dy = -r2 * cd;
+        // Driven arm end, seen from the inside kingpin; ahead of the axle, mirrored.
+        let g = self.layout.sign();
+        let dx = t + g * r2 * sd;
+        let dy = -g * r2 * cd;
         let e2 = dx * dx + dy * dy;
         // e·cos ψ and e·sin ψ; the common factor e does not change any angle below.
         let k = (r2 * r2 + e2 - r3 * r3) / (2.0 * r2);
         // A select, not f64::max, so that the block loop of `area_total` vectorises.
         let m2 = e2 - k * k;
         let m = if m2 > 0.0 { m2 } else { 0.0 }.sqrt();
-        // Rotate d by (90° − AA − ψ): cos = sin(AA + ψ), sin = cos(AA + ψ), times e.
-        let cr = self.sin_aa * k + self.cos_aa * m;
-        let sr = self.cos_aa * k - self.sin_aa * m;
+        // Behind: rotate d by (90° − AA − ψ), cos = sin(AA + ψ), sin = cos(AA + ψ).
+        // Ahead: by (ψ − 90° − AA), cos = sin(ψ − AA), sin = −cos(ψ − AA). Times e.
+        let cr = g * self.sin_aa * k + self.cos_aa * m;
+        let sr = g * self.cos_aa * k - self.sin_aa * m;
         (cr * dx - sr * dy, sr * dx + cr * dy)
     }
 }
@@ -257,17 +358,18 @@ mod tests {
         let (t, r2, r3, aa) = (l.track_m(), l.r2_m(), l.r3_m(), l.aa_rad());
         let kl = (-t / 2.0, 0.0);
         let kr = (t / 2.0, 0.0);
-        // Straight-ahead arm directions, angles from the +x axis.
-        let left0 = -FRAC_PI_2 + aa;
-        let right0 = -FRAC_PI_2 - aa;
+        // Straight-ahead arm directions, angles from the +x axis: backwards and inwards
+        // behind the axle, forwards and outwards ahead of it.
+        let (left0, right0) = match l.layout() {
+            Layout::Behind => (-FRAC_PI_2 + aa, -FRAC_PI_2 - aa),
+            Layout::Ahead => (FRAC_PI_2 + aa, FRAC_PI_2 - aa),
+        };
         let (driver_k, driver0, other_k, other0, rot) = match turn {
             Turn::Left => (kr, right0, kl, left0, outside),
             Turn::Right => (kl, left0, kr, right0, -outside),
         };
-        let p = (
-            driver_k.0 + r2 * (driver0 + rot).cos(),
-            driver_k.1 + r2 * (driver0 + rot).sin(),
-        );
+        let tip = |k: (f64, f64), angle: f64| (k.0 + r2 * angle.cos(), k.1 + r2 * angle.sin());
+        let p = tip(driver_k, driver0 + rot);
         // Circle (other_k, r2) ∩ circle (p, r3).
         let (dx, dy) = (p.0 - other_k.0, p.1 - other_k.1);
         let d = (dx * dx + dy * dy).sqrt();
@@ -278,17 +380,28 @@ mod tests {
             (mx + h * dy / d, my - h * dx / d),
             (mx - h * dy / d, my + h * dx / d),
         ];
-        // The assembly branch: at straight ahead the arm end lies clockwise of the line
-        // from its kingpin to the driven joint for the left wheel, counter-clockwise for
-        // the right one; the linkage never passes through the collinear pose before lock.
-        let side = |q: (f64, f64)| dx * (q.1 - other_k.1) - dy * (q.0 - other_k.0);
-        let want_cw = turn == Turn::Left;
-        let q = if (side(cands[0]) < 0.0) == want_cw {
+        // The assembly branch: the side of the line from the kingpin to the driven joint
+        // that the arm end lies on at straight ahead; the linkage never passes through
+        // the collinear pose before lock.
+        let p0 = tip(driver_k, driver0);
+        let q0 = tip(other_k, other0);
+        let side = |p: (f64, f64), q: (f64, f64)| {
+            (p.0 - other_k.0) * (q.1 - other_k.1) - (p.1 - other_k.1) * (q.0 - other_k.0)
+        };
+        let want = side(p0, q0) < 0.0;
+        let q = if (side(p, cands[0]) < 0.0) == want {
             cands[0]
         } else {
             cands[1]
         };
-        let other_angle = (q.1 - other_k.1).atan2(q.0 - other_k.0) - other0;
+        let mut other_angle = (q.1 - other_k.1).atan2(q.0 - other_k.0) - other0;
+        // Into (−π, π]: the arm's rotation, not its direction.
+        while other_angle > std::f64::consts::PI {
+            other_angle -= 2.0 * std::f64::consts::PI;
+        }
+        while other_angle <= -std::f64::consts::PI {
+            other_angle += 2.0 * std::f64::consts::PI;
+        }
         match turn {
             Turn::Left => (other_angle, outside),
             Turn::Right => (-outside, other_angle),
@@ -382,6 +495,22 @@ mod tests {
             let wl = l.wheel_angles(Turn::Left, outside).unwrap();
             prop_assert!((wl.left_rad + w.right_rad).abs() < 1e-12);
             prop_assert!((wl.right_rad + w.left_rad).abs() < 1e-12);
+        }
+
+        #[test]
+        fn ahead_of_the_axle_agrees_with_circle_intersection(
+            r2 in 0.02f64..0.2,
+            aa_deg in 1.0f64..45.0,
+            frac in 0.0f64..=1.0,
+        ) {
+            let l = Linkage::from_arm_in(Layout::Ahead, T, r2, aa_deg.to_radians()).unwrap();
+            prop_assert!((l.r3_m() - (T + 2.0 * r2 * aa_deg.to_radians().sin())).abs() < 1e-15);
+            let outside = frac * l.lock_outside_rad();
+            let inside = l.inside_rad(outside).unwrap();
+            let (left, _) = coordinates(&l, Turn::Left, outside);
+            prop_assert!((inside - left).abs() < 1e-9, "{inside} vs {left}");
+            let (_, right) = coordinates(&l, Turn::Right, outside);
+            prop_assert!((inside + right).abs() < 1e-9, "{inside} vs {right}");
         }
 
         #[test]

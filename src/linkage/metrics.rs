@@ -1,7 +1,11 @@
 //! How far a linkage is from ideal Ackermann: the paper's Eqs. 12–14.
 
-use super::{ideal_inside_rad, outside_for_radius_rad, radius_for_outside_m, Chassis, Linkage};
-use crate::weights::Weights;
+use super::{
+    ideal_inside_rad, outside_for_radius_rad, radius_for_outside_m, Chassis, Linkage, Steering,
+    Turn,
+};
+use crate::fit::Direction;
+use crate::weights::{TurnWeight, Weights};
 
 /// A sweep of the outside-wheel angle from `start_rad` to `end_rad` (or, without an
 /// end, to the linkage's lock), in `points` equal steps of angle, both ends included.
@@ -178,28 +182,56 @@ pub struct TrackError {
     pub turns: Vec<(f64, f64, f64)>,
 }
 
+/// The directions a turn is driven in and their shares: its own, or half left and half
+/// right when the weights do not say.
+fn shares(direction: Option<Direction>) -> &'static [(Turn, f64)] {
+    match direction {
+        Some(Direction::Left) => &[(Turn::Left, 1.0)],
+        Some(Direction::Right) => &[(Turn::Right, 1.0)],
+        None => &[(Turn::Left, 0.5), (Turn::Right, 0.5)],
+    }
+}
+
+/// The inside-wheel error of one turn in each direction it is driven, with the share
+/// of its distance driven that way.
+pub(crate) fn turn_errors(
+    chassis: &Chassis,
+    linkage: &dyn Steering,
+    turn: &TurnWeight,
+) -> Result<Vec<(f64, f64)>, BeyondLock> {
+    let outside = outside_for_radius_rad(chassis, turn.radius_m);
+    shares(turn.direction)
+        .iter()
+        .map(|&(dir, share)| {
+            linkage
+                .inside_error_rad(chassis, dir, outside)
+                .map(|e| (share, e))
+                .ok_or(BeyondLock {
+                    radius_m: turn.radius_m,
+                    needed_outside_rad: outside,
+                    lock_outside_rad: linkage.lock_rad(dir),
+                })
+        })
+        .collect()
+}
+
 /// Eq. 14 for a course's weights: each turn's inside-wheel error at its radius, weighted
-/// by the share of the lap driven at it.
+/// by the share of the lap driven at it. Each turn is driven in its own direction (a
+/// built linkage need not be symmetric); one of unknown direction half each way, and
+/// its error is then the mean of the two.
 pub fn track_error_total(
     chassis: &Chassis,
-    linkage: &Linkage,
+    linkage: &dyn Steering,
     weights: &Weights,
 ) -> Result<TrackError, BeyondLock> {
     let mut e_total_rad = 0.0;
     let mut turns = Vec::with_capacity(weights.turns().len());
     for turn in weights.turns() {
-        let outside = outside_for_radius_rad(chassis, turn.radius_m);
-        if outside > linkage.lock_outside_rad() {
-            return Err(BeyondLock {
-                radius_m: turn.radius_m,
-                needed_outside_rad: outside,
-                lock_outside_rad: linkage.lock_outside_rad(),
-            });
-        }
-        let (s, c) = outside.sin_cos();
-        let error = linkage.error_at(chassis, s, c);
-        e_total_rad += turn.weight * error.abs();
-        turns.push((turn.radius_m, turn.weight, error));
+        let errors = turn_errors(chassis, linkage, turn)?;
+        let abs: f64 = errors.iter().map(|(share, e)| share * e.abs()).sum();
+        let mean: f64 = errors.iter().map(|(share, e)| share * e).sum();
+        e_total_rad += turn.weight * abs;
+        turns.push((turn.radius_m, turn.weight, mean));
     }
     Ok(TrackError { e_total_rad, turns })
 }

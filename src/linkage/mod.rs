@@ -13,20 +13,24 @@
 //! the turn centre to the centre of the rear axle. Angles are radians throughout.
 
 mod ackermann;
+mod built;
 mod fastmath;
 mod fourbar;
 mod metrics;
 mod optimize;
+pub(crate) use metrics::turn_errors;
 pub(crate) use optimize::{brent, golden};
 mod surface;
 
 pub use ackermann::{ideal_inside_rad, outside_for_radius_rad, radius_for_outside_m};
-pub use fourbar::{Linkage, LinkageError, Turn, WheelAngles};
+pub use built::{BuiltLinkage, Pickups, Steering};
+pub use fourbar::{Layout, Linkage, LinkageError, Turn, WheelAngles};
 pub use metrics::{
     area_total, percentage_error, track_error_total, BeyondLock, Sweep, SweepPoint, TrackError,
 };
 pub use optimize::{
-    optimize, Constraints, DesignSpace, NearOptimal, OptimizeError, Optimum, Precision,
+    optimize, Axis, Constraints, DesignSpace, NearOptimal, OptimizeError, Optimum, Precision,
+    AA_RANGE_RAD,
 };
 pub use surface::{linspace, surface, valley_fit, Objective, Surface, SurfaceCell, ValleyPoint};
 

@@ -18,24 +18,71 @@
 //! are the meaningful answer there, and the value itself is accurate.
 //! Designs that break a [`Constraints`] bound are treated as infinitely bad.
 
-use super::{Chassis, Linkage, Objective};
+use super::{Chassis, Layout, Linkage, Objective};
 use rayon::prelude::*;
+
+/// The length a design space is searched along, with the Ackermann angle.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Axis {
+    /// The tie-rod length `R3`, behind the axle (the paper's Figs. 6, 7, 9).
+    TieRod,
+    /// The steering-arm length `R2`, in the given layout (where packaging bounds it).
+    Arm(Layout),
+}
+
+impl Axis {
+    /// The linkage at length `x_m` and angle `aa_rad` along this axis.
+    pub fn linkage(
+        self,
+        track_m: f64,
+        x_m: f64,
+        aa_rad: f64,
+    ) -> Result<Linkage, super::LinkageError> {
+        match self {
+            Self::TieRod => Linkage::from_tie_rod(track_m, x_m, aa_rad),
+            Self::Arm(layout) => Linkage::from_arm_in(layout, track_m, x_m, aa_rad),
+        }
+    }
+
+    /// A linkage's coordinate along this axis, metres.
+    pub fn of(self, linkage: &Linkage) -> f64 {
+        match self {
+            Self::TieRod => linkage.r3_m(),
+            Self::Arm(_) => linkage.r2_m(),
+        }
+    }
+}
 
 /// The box the search runs in.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DesignSpace {
-    /// Tie-rod length range, metres.
-    pub r3_m: (f64, f64),
+    /// What `x_m` measures.
+    pub axis: Axis,
+    /// Length range along the axis, metres.
+    pub x_m: (f64, f64),
     /// Ackermann-angle range, radians.
     pub aa_rad: (f64, f64),
 }
+
+/// The Ackermann angles every design space spans, radians: 1° to 45°.
+pub const AA_RANGE_RAD: (f64, f64) = (std::f64::consts::PI / 180.0, std::f64::consts::FRAC_PI_4);
 
 impl DesignSpace {
     /// The default box for a chassis: `R3` from 10 % to 99 % of the track, `AA` from 1° to 45°.
     pub fn for_chassis(chassis: &Chassis) -> Self {
         Self {
-            r3_m: (0.10 * chassis.track_m(), 0.99 * chassis.track_m()),
-            aa_rad: (1f64.to_radians(), 45f64.to_radians()),
+            axis: Axis::TieRod,
+            x_m: (0.10 * chassis.track_m(), 0.99 * chassis.track_m()),
+            aa_rad: AA_RANGE_RAD,
+        }
+    }
+
+    /// Arm lengths `arm_m` in `layout`, `AA` from 1° to 45°.
+    pub fn for_arms(layout: Layout, arm_m: (f64, f64)) -> Self {
+        Self {
+            axis: Axis::Arm(layout),
+            x_m: arm_m,
+            aa_rad: AA_RANGE_RAD,
         }
     }
 }
@@ -72,6 +119,9 @@ pub struct Precision {
     pub aa_rad: f64,
     /// Designs within this fraction of the best value count as near-optimal.
     pub near_fraction: f64,
+    /// Whether to map the near-optimal region (it costs more evaluations than the
+    /// search itself); without it the region is the optimum alone.
+    pub near_region: bool,
 }
 
 impl Default for Precision {
@@ -82,6 +132,7 @@ impl Default for Precision {
             r3_m: 1e-6,
             aa_rad: 1e-7,
             near_fraction: 0.01,
+            near_region: true,
         }
     }
 }
@@ -91,8 +142,10 @@ impl Default for Precision {
 pub struct NearOptimal {
     /// The value at or below which a design counts.
     pub threshold: f64,
-    /// The R3 range they span, metres.
-    pub r3_m: (f64, f64),
+    /// The axis `x_m` runs along.
+    pub axis: Axis,
+    /// The range they span along the search axis (R3 or R2), metres.
+    pub x_m: (f64, f64),
     /// The AA range they span, radians.
     pub aa_rad: (f64, f64),
 }
@@ -144,7 +197,7 @@ pub fn optimize(
     precision: Precision,
     objective: &Objective,
 ) -> Result<Optimum, OptimizeError> {
-    let (r3_lo, r3_hi) = space.r3_m;
+    let (r3_lo, r3_hi) = space.x_m;
     let (aa_lo, aa_hi) = space.aa_rad;
     if !(r3_lo < r3_hi && aa_lo < aa_hi && precision.grid >= 3) {
         return Err(OptimizeError::EmptySpace {
@@ -179,9 +232,20 @@ pub fn optimize(
     } else {
         (grid[i], scanned[i])
     };
-    let linkage = Linkage::from_tie_rod(chassis.track_m(), r3, aa)
+    let linkage = space
+        .axis
+        .linkage(chassis.track_m(), r3, aa)
         .expect("the search only visits buildable linkages");
-    let near = search.near_optimal(r3, value);
+    let near = if precision.near_region {
+        search.near_optimal(r3, value)
+    } else {
+        NearOptimal {
+            threshold: value,
+            axis: space.axis,
+            x_m: (r3, r3),
+            aa_rad: (aa, aa),
+        }
+    };
     Ok(Optimum {
         linkage,
         value,
@@ -191,7 +255,9 @@ pub fn optimize(
 
 impl Search<'_> {
     fn value(&self, r3: f64, aa: f64) -> f64 {
-        Linkage::from_tie_rod(self.chassis.track_m(), r3, aa)
+        self.space
+            .axis
+            .linkage(self.chassis.track_m(), r3, aa)
             .ok()
             .filter(|l| self.constraints.admit(l))
             .and_then(|l| (self.objective)(&l))
@@ -224,7 +290,7 @@ impl Search<'_> {
     fn near_optimal(&self, r3_best: f64, best: f64) -> NearOptimal {
         let threshold = best + self.precision.near_fraction * best.abs();
         let within_r3 = |r3: f64| self.valley_at(r3).1 <= threshold;
-        let (r3_lo, r3_hi) = self.space.r3_m;
+        let (r3_lo, r3_hi) = self.space.x_m;
         let r3_range = (
             edge(within_r3, r3_best, r3_lo),
             edge(within_r3, r3_best, r3_hi),
@@ -244,7 +310,8 @@ impl Search<'_> {
         }
         NearOptimal {
             threshold,
-            r3_m: r3_range,
+            axis: self.space.axis,
+            x_m: r3_range,
             aa_rad: aa_range,
         }
     }
@@ -432,7 +499,7 @@ mod tests {
         );
         assert!((opt.linkage.aa_rad() - 12f64.to_radians()).abs() < 1e-6);
         // Near-optimal within 1 % of a positive best: here the best is ~0, so the band is tight.
-        assert!(opt.near.r3_m.0 <= 0.45 && opt.near.r3_m.1 >= 0.45);
+        assert!(opt.near.x_m.0 <= 0.45 && opt.near.x_m.1 >= 0.45);
     }
 
     #[test]

@@ -3,7 +3,7 @@
 //! A weight is a turn's length over the lap's length; straights carry weight but no
 //! steering error. Rows arrive as `(radius_m, length_m)` with `None` for a straight.
 
-use crate::fit::{FittedCourse, SegmentKind};
+use crate::fit::{Direction, FittedCourse, SegmentKind};
 
 /// One turn (or class of turns) and its share of the lap.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -16,6 +16,9 @@ pub struct TurnWeight {
     pub length_m: f64,
     /// `length_m / total length`.
     pub weight: f64,
+    /// Which way the course turns there, when known; a turn of unknown direction is
+    /// driven half left, half right (it matters only to a linkage built asymmetric).
+    pub direction: Option<Direction>,
 }
 
 /// Distance-by-radius weights of a course. Weights of turns and straights sum to 1.
@@ -125,6 +128,7 @@ impl Weights {
                         radius_se_m: None,
                         length_m,
                         weight: 0.0,
+                        direction: None,
                     })
                 }
                 Some(radius_m) => return Err(WeightsError::Radius { row, radius_m }),
@@ -217,6 +221,7 @@ impl Weights {
         let mut rows = Vec::new();
         let mut ses = Vec::new();
         let mut split = Vec::new();
+        let mut directions = Vec::new();
         // Arcs that meet another arc of the same direction, with nothing but zero-length
         // segments between (round the lap's cut too): the arcs of one turn fitted as
         // several.
@@ -243,6 +248,7 @@ impl Weights {
                     rows.push((Some(r), s.length_m));
                     ses.push(s.radius_se_m);
                     split.push(in_split);
+                    directions.push(Some(s.direction));
                 }
                 (SegmentKind::Transition, Some(r)) => {
                     let n = TRANSITION_PIECES as f64;
@@ -250,6 +256,7 @@ impl Weights {
                         rows.push((Some(r * n / (i as f64 + 0.5)), s.length_m / n));
                         ses.push(None);
                         split.push(false);
+                        directions.push(Some(s.direction));
                     }
                 }
                 _ => rows.push((None, s.length_m)),
@@ -262,13 +269,26 @@ impl Weights {
             .map(|r| {
                 Ok(Self::from_fit(r)?
                     .with_radius_se(std::iter::repeat(None))
+                    .with_directions(std::iter::repeat(None))
                     .with_split(Vec::new()))
             })
             .collect::<Result<_, WeightsError>>()?;
         Ok(Self::from_rows(rows)?
             .with_radius_se(ses)
+            .with_directions(directions)
             .with_replicates(replicates)
             .with_split(split))
+    }
+
+    /// The same weights with each turn's direction (in turn order).
+    pub fn with_directions(
+        mut self,
+        directions: impl IntoIterator<Item = Option<Direction>>,
+    ) -> Self {
+        for (t, d) in self.turns.iter_mut().zip(directions) {
+            t.direction = d;
+        }
+        self
     }
 
     /// The same weights with each turn marked as one of the arcs of a turn fitted as
