@@ -1,6 +1,7 @@
 //! A competition vehicle: the chassis, the scrubbing tire and the numbers that turn
 //! a lateral force into lost mileage.
 
+use crate::design::Tolerances;
 use crate::linkage::{Chassis, Constraints, Linkage};
 use crate::mileage::Energy;
 use crate::tire::{CorneringStiffness, PacejkaCornering};
@@ -37,6 +38,19 @@ pub struct Vehicle {
     pub min_turning_radius_m: Option<f64>,
     /// Packaging bounds on the steering-arm length, metres.
     pub r2_bounds_m: Option<(f64, f64)>,
+    /// How the linkage can be packaged and built, when known.
+    pub build: Option<Build>,
+}
+
+/// What packaging and the workshop allow: the arm lengths that fit, and how precisely
+/// the pickups and the toe are set. A vehicle with this is designed robustly: in both
+/// layouts, over the arm range, for the least expected loss.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Build {
+    /// Steering-arm length range, metres.
+    pub arm_m: (f64, f64),
+    /// Build tolerances.
+    pub tolerances: Tolerances,
 }
 
 impl Vehicle {
@@ -66,7 +80,7 @@ impl Vehicle {
     pub fn constraints(&self) -> Constraints {
         Constraints {
             min_lock_outside_rad: self.required_outside_rad(),
-            r2_m: self.r2_bounds_m,
+            r2_m: self.build.map(|b| b.arm_m).or(self.r2_bounds_m),
         }
     }
 

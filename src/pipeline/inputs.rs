@@ -2,9 +2,10 @@
 //! Parquet). The on-disk records are private to this module and converted explicitly
 //! into the core types; every error names the file and, where known, the line and field.
 
+use crate::design::Tolerances;
 use crate::linkage::{Chassis, Linkage};
 use crate::tire::{PacejkaCornering, Validity};
-use crate::vehicle::Vehicle;
+use crate::vehicle::{Build, Vehicle};
 use crate::weights::Weights;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -110,6 +111,17 @@ struct LinkageRecord {
     aa_deg: f64,
 }
 
+/// `[build]`: packaging and build tolerances.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BuildRecord {
+    arm_min_mm: f64,
+    arm_max_mm: f64,
+    kingpin_sd_mm: f64,
+    arm_tip_sd_mm: f64,
+    toe_sd_deg: f64,
+}
+
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct VehicleFile {
@@ -129,6 +141,7 @@ struct VehicleFile {
     r2_min_m: Option<f64>,
     r2_max_m: Option<f64>,
     current_linkage: Option<LinkageRecord>,
+    build: Option<BuildRecord>,
 }
 
 /// Where `--vehicle` points: a path to a `.toml` file, or a name under `data/vehicles/`.
@@ -198,6 +211,18 @@ pub fn load_vehicle(data_dir: &Path, vehicle: &str) -> Result<Vehicle, InputErro
             Some((lo, hi))
         }
     };
+    let build = f
+        .build
+        .as_ref()
+        .map(build_from_record)
+        .transpose()
+        .map_err(|m| invalid(&path, format!("[build]: {m}")))?;
+    if build.is_some() && r2_bounds_m.is_some() {
+        return Err(invalid(
+            &path,
+            "give the arm range once: [build] arm_min_mm/arm_max_mm, or r2_min_m/r2_max_m",
+        ));
+    }
     let current_linkage = f
         .current_linkage
         .map(|l| linkage_from_record(&l, f.track_m))
@@ -223,6 +248,37 @@ pub fn load_vehicle(data_dir: &Path, vehicle: &str) -> Result<Vehicle, InputErro
         current_linkage,
         min_turning_radius_m: f.min_turning_radius_m,
         r2_bounds_m,
+        build,
+    })
+}
+
+fn build_from_record(b: &BuildRecord) -> Result<Build, String> {
+    for (field, v) in [
+        ("kingpin_sd_mm", b.kingpin_sd_mm),
+        ("arm_tip_sd_mm", b.arm_tip_sd_mm),
+        ("toe_sd_deg", b.toe_sd_deg),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(format!("`{field}` = {v} must be a number >= 0"));
+        }
+    }
+    if !(b.arm_min_mm.is_finite()
+        && b.arm_min_mm > 0.0
+        && b.arm_min_mm < b.arm_max_mm
+        && b.arm_max_mm.is_finite())
+    {
+        return Err(format!(
+            "`arm_min_mm` = {} must be positive and below `arm_max_mm` = {}",
+            b.arm_min_mm, b.arm_max_mm
+        ));
+    }
+    Ok(Build {
+        arm_m: (b.arm_min_mm / 1000.0, b.arm_max_mm / 1000.0),
+        tolerances: Tolerances {
+            kingpin_sd_m: b.kingpin_sd_mm / 1000.0,
+            arm_tip_sd_m: b.arm_tip_sd_mm / 1000.0,
+            toe_sd_rad: b.toe_sd_deg.to_radians(),
+        },
     })
 }
 
