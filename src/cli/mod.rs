@@ -8,12 +8,14 @@ mod pipelines;
 
 use ackertrack::course::TraceFormat;
 use ackertrack::design;
+use ackertrack::design::{assess, price, recommend, DesignQuery};
 use ackertrack::fit::{fit, FitOptions, FittedCourse};
 use ackertrack::linkage::{
-    area_total, linspace, optimize, radius_for_outside_m, surface, valley_fit, DesignSpace,
-    Linkage, Objective, Precision, Sweep,
+    area_total, linspace, radius_for_outside_m, surface, valley_fit, Layout, Linkage, Objective,
+    Precision, Sweep,
 };
-use ackertrack::mileage::{loss_interval, mileage_loss, sensitivity, LossModel};
+use ackertrack::mileage::{mileage_loss, LossModel};
+use ackertrack::pipeline::records::DesignDetail;
 use ackertrack::pipeline::spec::single_venue_pipeline;
 use ackertrack::pipeline::{
     add_venue, load_course, load_vehicle, load_weights, write_fit_geojson, write_segments_parquet,
@@ -133,6 +135,10 @@ struct RunArgs {
     /// Recompute every stage, whatever the cache holds.
     #[arg(long)]
     force: bool,
+    /// Multiply every vehicle's build tolerances by K (0: an exact build); overrides the
+    /// pipelines' `tolerance_scale`.
+    #[arg(long, value_name = "K")]
+    tolerance_scale: Option<f64>,
 }
 
 #[derive(Subcommand, Debug)]
@@ -293,6 +299,26 @@ struct LinkageArgs {
     /// Ackermann angle, degrees.
     #[arg(long, allow_negative_numbers = true)]
     aa: f64,
+    /// Where the tie rod runs: behind the axle (R3 < track) or ahead of it (R3 > track).
+    #[arg(long, value_enum, default_value_t = LayoutArg::Behind)]
+    layout: LayoutArg,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum LayoutArg {
+    /// Arms pointing backwards and inwards, tie rod behind the axle.
+    Behind,
+    /// Arms pointing forwards and outwards, tie rod ahead of the axle.
+    Ahead,
+}
+
+impl From<LayoutArg> for Layout {
+    fn from(l: LayoutArg) -> Self {
+        match l {
+            LayoutArg::Behind => Layout::Behind,
+            LayoutArg::Ahead => Layout::Ahead,
+        }
+    }
 }
 
 #[derive(Args, Debug)]
@@ -376,6 +402,9 @@ struct OptimizeArgs {
     /// Mileage model used for `mileage`, the reported loss and the sensitivity.
     #[arg(long, value_enum, default_value_t = Model::Paper)]
     model: Model,
+    /// Multiply the vehicle's build tolerances by K (0: an exact build, the nominal optimum).
+    #[arg(long, value_name = "K", default_value_t = 1.0)]
+    tolerance_scale: f64,
     #[command(flatten)]
     sweep: SweepOpts,
 }
@@ -395,6 +424,9 @@ struct MileageArgs {
     /// How lateral force becomes lost mileage.
     #[arg(long, value_enum, default_value_t = Model::Paper)]
     model: Model,
+    /// Multiply the vehicle's build tolerances by K (0: an exact build).
+    #[arg(long, value_name = "K", default_value_t = 1.0)]
+    tolerance_scale: f64,
 }
 
 /// The mileage model as the command line names it.
@@ -426,7 +458,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Weights(a) => render(&weights_cmd(&cli, a)?, cli.format)?,
         Command::Venue(VenueCommand::Add(a)) => render(&venue_add(&cli, a)?, cli.format)?,
         Command::Run(a) => render(
-            &pipelines::run(&cli.dirs(), &a.pipelines, a.force)?,
+            &pipelines::run(&cli.dirs(), &a.pipelines, a.force, a.tolerance_scale)?,
             cli.format,
         )?,
         Command::Report(a) => {
@@ -434,7 +466,7 @@ pub fn run(cli: Cli) -> Result<()> {
             if let Some(out) = &a.out {
                 dirs.reports = Some((out.clone(), true));
             }
-            let out = pipelines::run(&dirs, std::slice::from_ref(&a.pipeline), false)?;
+            let out = pipelines::run(&dirs, std::slice::from_ref(&a.pipeline), false, None)?;
             let dir = a
                 .out
                 .clone()
@@ -499,9 +531,10 @@ fn vehicle(cli: &Cli, a: &VehicleArg) -> Result<Vehicle> {
 fn build_linkage(v: &Vehicle, a: &LinkageArgs) -> Result<Linkage> {
     let t = v.chassis.track_m();
     let aa = a.aa.to_radians();
+    let layout: Layout = a.layout.into();
     let l = match (a.r3, a.r2) {
-        (Some(r3), _) => Linkage::from_tie_rod(t, r3, aa),
-        (None, Some(r2)) => Linkage::from_arm(t, r2, aa),
+        (Some(r3), _) => Linkage::from_tie_rod_in(layout, t, r3, aa),
+        (None, Some(r2)) => Linkage::from_arm_in(layout, t, r2, aa),
         (None, None) => bail!("give --r3 or --r2"),
     };
     l.with_context(|| format!("impossible linkage for {}", v.name))
@@ -679,74 +712,91 @@ fn surface_cmd(cli: &Cli, a: &SurfaceArgs) -> Result<SurfaceOut> {
     })
 }
 
+fn tolerance_scale(k: f64) -> Result<f64> {
+    if !(k.is_finite() && k >= 0.0) {
+        bail!("--tolerance-scale must be a number >= 0, not {k}");
+    }
+    Ok(k)
+}
+
 fn optimize_cmd(cli: &Cli, a: &OptimizeArgs) -> Result<OptimizeOut> {
     let v = vehicle(cli, &a.vehicle)?;
     let s = sweep_of(&a.sweep, v.required_outside_rad())?;
     let weights = weights_of(cli, &a.weights, a.venue.as_deref(), a.objective)?;
-    let model: LossModel = a.model.into();
-    let (objective, to_edge) = objective_fn(&v, a.objective, s, weights.as_ref(), model);
-    let space = DesignSpace::for_chassis(&v.chassis);
-    let best = optimize(
-        &v.chassis,
-        space,
-        v.constraints(),
-        Precision::default(),
-        &*objective,
-    )
-    .with_context(|| format!("optimizing {} for {:?}", v.name, a.objective))?;
-    let l = best.linkage;
-    let energy = v.energy();
-    let loss = weights
-        .as_ref()
-        .map(|w| mileage_loss(&v.chassis, &l, w, &energy, model))
-        .transpose()?;
-    let sens = weights
-        .as_ref()
-        .map(|w| sensitivity(&v.chassis, &l, w, &energy, model))
-        .transpose()?;
-    let current = match (&weights, v.current_linkage) {
-        (Some(w), Some(c)) => Some(
-            mileage_loss(&v.chassis, &c, w, &energy, model)
-                .map(|m| CurrentOut {
-                    r3_m: c.r3_m(),
-                    aa_deg: c.aa_rad().to_degrees(),
-                    r2_m: c.r2_m(),
-                    mpg_lost: m.mpg_lost,
-                    mpg_lost_pct: m.mpg_lost_pct,
-                })
-                .context("the vehicle's current linkage cannot steer this course")?,
-        ),
-        _ => None,
+    let events: Vec<(Weights, f64)> = weights.into_iter().map(|w| (w, 1.0)).collect();
+    let kind: design::ObjectiveKind = a.objective.into();
+    let q = DesignQuery {
+        vehicle: &v,
+        events: &events,
+        objective: kind,
+        model: a.model.into(),
+        sweep: s,
+        precision: Precision::default(),
+        tolerance_scale: tolerance_scale(a.tolerance_scale)?,
     };
+    let rec =
+        recommend(&q).with_context(|| format!("optimizing {} for {:?}", v.name, a.objective))?;
+    let assessed = assess(&q, &rec, 1)
+        .transpose()
+        .with_context(|| format!("{}: the design cannot steer this course", v.name))?;
+    let best = rec.recommended;
+    let l = best.linkage;
+    let row = assessed.as_ref().map(|x| &x.recommended);
+    let detail = match &assessed {
+        Some(x) => DesignDetail::of(&rec, x),
+        None => DesignDetail {
+            layout: l.layout().name().into(),
+            at_bound: rec.at_bound.iter().map(|b| b.name().to_string()).collect(),
+            ..DesignDetail::default()
+        },
+    };
+    for b in &rec.at_bound {
+        eprintln!(
+            "note: {}: the design sits on a bound: {}",
+            v.name,
+            b.describe()
+        );
+    }
     Ok(OptimizeOut {
         vehicle: v.name.clone(),
         objective: format!("{:?}", a.objective).to_lowercase(),
         r3_m: l.r3_m(),
         aa_deg: l.aa_rad().to_degrees(),
         r2_m: l.r2_m(),
-        value: to_edge(best.value),
-        e_total_deg: loss.as_ref().map(|m| m.e_total_rad.to_degrees()),
-        mpg_lost: loss.as_ref().map(|m| m.mpg_lost),
-        mpg_lost_pct: loss.as_ref().map(|m| m.mpg_lost_pct),
-        mpg_lost_interval: weights
-            .as_ref()
-            .and_then(|w| loss_interval(&v.chassis, &l, w, &energy, model, 1))
-            .map(|(lo, hi)| [lo, hi]),
+        value: kind.to_edge(best.value),
+        e_total_deg: row.map(|m| m.e_total_rad.to_degrees()),
+        mpg_lost: row.map(|m| m.mpg_lost),
+        mpg_lost_pct: row.map(|m| m.mpg_lost_pct),
+        mpg_lost_interval: row.and_then(|m| m.interval).map(|(lo, hi)| [lo, hi]),
         lock_outside_deg: l.lock_outside_rad().to_degrees(),
         lock_radius_m: radius_for_outside_m(&v.chassis, l.lock_outside_rad()),
         near_optimal: NearOut {
             within_pct: Precision::default().near_fraction * 100.0,
-            r3_m: [best.near.r3_m.0, best.near.r3_m.1],
+            axis: match best.near.axis {
+                ackertrack::linkage::Axis::TieRod => "r3_m".into(),
+                ackertrack::linkage::Axis::Arm(_) => "r2_m".into(),
+            },
+            length_m: [best.near.x_m.0, best.near.x_m.1],
             aa_deg: [
                 best.near.aa_rad.0.to_degrees(),
                 best.near.aa_rad.1.to_degrees(),
             ],
         },
-        sensitivity: sens.map(|s| SensOut {
+        sensitivity: row.and_then(|m| m.sensitivity).map(|s| SensOut {
             mpg_per_mm_r3: s.mpg_per_mm_r3,
             mpg_per_deg_aa: s.mpg_per_deg_aa,
         }),
-        current,
+        current: assessed
+            .as_ref()
+            .and_then(|x| x.current.as_ref())
+            .map(|c| CurrentOut {
+                r3_m: c.linkage.r3_m(),
+                aa_deg: c.linkage.aa_rad().to_degrees(),
+                r2_m: c.linkage.r2_m(),
+                mpg_lost: c.mpg_lost,
+                mpg_lost_pct: c.mpg_lost_pct,
+            }),
+        detail,
     })
 }
 
@@ -762,14 +812,25 @@ fn mileage_cmd(cli: &Cli, a: &MileageArgs) -> Result<MileageOut> {
         .unwrap_or_default();
     let m = mileage_loss(&v.chassis, &l, &w, &v.energy(), a.model.into())
         .with_context(|| format!("{what}: the linkage cannot steer this course"))?;
-    let interval = loss_interval(&v.chassis, &l, &w, &v.energy(), a.model.into(), 1);
+    let straight_weight = w.straight_weight();
+    let events = [(w, 1.0)];
+    let q = DesignQuery {
+        model: a.model.into(),
+        tolerance_scale: tolerance_scale(a.tolerance_scale)?,
+        ..DesignQuery::new(&v, &events)
+    };
+    let priced = price(&q, &l, 1)
+        .with_context(|| format!("{what}: the linkage cannot steer this course"))?;
     Ok(MileageOut {
         model: format!("{:?}", a.model).to_lowercase(),
+        layout: l.layout().name().into(),
         mpg_lost: m.mpg_lost,
         mpg_lost_pct: m.mpg_lost_pct,
         e_total_deg: m.e_total_rad.to_degrees(),
-        mpg_lost_interval: interval.map(|(lo, hi)| [lo, hi]),
-        straight_weight: w.straight_weight(),
+        mpg_lost_interval: priced.interval.map(|(lo, hi)| [lo, hi]),
+        expected_mpg_lost: priced.build.expected_mpg,
+        p90_mpg_lost: priced.build.p90_mpg,
+        straight_weight,
         turns: m
             .turns
             .iter()

@@ -3,6 +3,7 @@
 use super::format::{num, Render};
 use ackertrack::fit::Segment;
 use ackertrack::linkage::SweepPoint;
+use ackertrack::pipeline::records::DesignDetail;
 use serde::Serialize;
 
 #[derive(Serialize)]
@@ -177,7 +178,9 @@ impl Render for SurfaceOut {
 #[derive(Serialize)]
 pub struct NearOut {
     pub within_pct: f64,
-    pub r3_m: [f64; 2],
+    /// What `length_m` measures: `r3_m` (tie rod) or `r2_m` (arm).
+    pub axis: String,
+    pub length_m: [f64; 2],
     pub aa_deg: [f64; 2],
 }
 
@@ -213,6 +216,8 @@ pub struct OptimizeOut {
     pub near_optimal: NearOut,
     pub sensitivity: Option<SensOut>,
     pub current: Option<CurrentOut>,
+    #[serde(flatten)]
+    pub detail: DesignDetail,
 }
 
 impl Render for OptimizeOut {
@@ -237,15 +242,17 @@ impl Render for OptimizeOut {
             (
                 "near_optimal",
                 format!(
-                    "within {}%: r3 {:.4}..{:.4} m, aa {:.3}..{:.3}°",
+                    "within {}%: {} {:.4}..{:.4} m, aa {:.3}..{:.3}°",
                     self.near_optimal.within_pct,
-                    self.near_optimal.r3_m[0],
-                    self.near_optimal.r3_m[1],
+                    self.near_optimal.axis,
+                    self.near_optimal.length_m[0],
+                    self.near_optimal.length_m[1],
                     self.near_optimal.aa_deg[0],
                     self.near_optimal.aa_deg[1]
                 ),
             ),
         ];
+        s.extend(detail_lines(&self.detail));
         if let Some(x) = &self.sensitivity {
             s.push(("mpg_per_mm_r3", format!("{:.5}", x.mpg_per_mm_r3)));
             s.push((
@@ -265,8 +272,134 @@ impl Render for OptimizeOut {
         s
     }
     fn rows(&self) -> (Vec<&'static str>, Vec<Vec<String>>) {
-        (vec![], vec![])
+        build_sheet_rows(&self.detail)
     }
+}
+
+/// The lines an evaluation adds to a summary: layout, build-error losses, bounds, the
+/// nominal optimum, toe's cost and the build sheet's dimensions.
+pub fn detail_lines(d: &DesignDetail) -> Vec<(&'static str, String)> {
+    let mut s = vec![
+        ("layout", d.layout.clone()),
+        ("expected_mpg_lost", num(d.expected_mpg_lost, 4)),
+        ("p90_mpg_lost", num(d.p90_mpg_lost, 4)),
+        (
+            "at_bound",
+            if d.at_bound.is_empty() {
+                "none (interior)".into()
+            } else {
+                d.at_bound.join(", ")
+            },
+        ),
+    ];
+    if let Some(n) = &d.nominal_optimum {
+        s.push((
+            "nominal_optimum",
+            format!(
+                "{} r2 {:.1} mm, aa {:.2}°, r3 {:.1} mm: {:.4} MPG built exactly, {:.4} expected",
+                n.layout,
+                n.r2_m * 1000.0,
+                n.aa_deg,
+                n.r3_m * 1000.0,
+                n.mpg_lost,
+                n.expected_mpg_lost
+            ),
+        ));
+    }
+    for l in &d.layouts {
+        s.push((
+            "best_of_layout",
+            format!(
+                "{}: r2 {:.1} mm, aa {:.2}°: {:.4} MPG, {:.4} expected",
+                l.layout,
+                l.r2_m * 1000.0,
+                l.aa_deg,
+                l.mpg_lost,
+                l.expected_mpg_lost
+            ),
+        ));
+    }
+    if let Some(a) = &d.alignment {
+        s.push((
+            "toe_alignment_mpg_lost",
+            format!(
+                "{:.2} (paper) / {:.4} (induced), the same for every design",
+                a.paper_mpg_lost, a.induced_mpg_lost
+            ),
+        ));
+    }
+    if let Some(b) = &d.build_sheet {
+        s.push((
+            "build_sheet",
+            format!(
+                "arms {:.2} mm, AA {:.2}°, tie rod {:.2} mm between centres, lock {:.2}°/{:.2}° (turning radius {:.2} m)",
+                b.arm_mm, b.aa_deg, b.tie_rod_mm, b.lock_outside_deg, b.lock_inside_deg, b.turning_radius_m
+            ),
+        ));
+        if let Some(t) = &b.tolerances {
+            s.push((
+                "hold",
+                format!(
+                    "arm-tip holes ±{:.2} mm, kingpins ±{:.2} mm (AA ±{:.2}°) for at most {}% more loss",
+                    t.arm_tip_mm, t.kingpin_mm, t.aa_deg, t.within_pct
+                ),
+            ));
+        }
+        if let Some(r) = &b.rule_of_thumb {
+            s.push((
+                "rule_of_thumb",
+                format!(
+                    "AA {:.2}° (arms at the rear axle centre): {:.4} MPG, {:.4} expected",
+                    r.aa_deg, r.mpg_lost, r.expected_mpg_lost
+                ),
+            ));
+        }
+    }
+    s
+}
+
+/// The build sheet as rows: each pickup point, then the valley (best AA per arm length).
+pub fn build_sheet_rows(d: &DesignDetail) -> (Vec<&'static str>, Vec<Vec<String>>) {
+    let Some(b) = &d.build_sheet else {
+        return (vec![], vec![]);
+    };
+    let mut rows = Vec::new();
+    for (name, p) in [
+        ("kingpin_left", b.kingpin_left_mm),
+        ("kingpin_right", b.kingpin_right_mm),
+        ("arm_tip_left", b.arm_tip_left_mm),
+        ("arm_tip_right", b.arm_tip_right_mm),
+    ] {
+        rows.push(vec![
+            name.to_string(),
+            format!("{:.2}", p[0]),
+            format!("{:.2}", p[1]),
+            String::new(),
+            String::new(),
+            String::new(),
+        ]);
+    }
+    for v in &b.valley {
+        rows.push(vec![
+            format!("valley_arm_{:.0}mm", v.arm_mm),
+            String::new(),
+            String::new(),
+            format!("{:.2}", v.aa_deg),
+            format!("{:.4}", v.mpg_lost),
+            format!("{:.4}", v.expected_mpg_lost),
+        ]);
+    }
+    (
+        vec![
+            "item",
+            "x_mm",
+            "y_mm",
+            "aa_deg",
+            "mpg_lost",
+            "expected_mpg_lost",
+        ],
+        rows,
+    )
 }
 
 #[derive(Serialize)]
@@ -280,10 +413,13 @@ pub struct TurnOut {
 #[derive(Serialize)]
 pub struct MileageOut {
     pub model: String,
+    pub layout: String,
     pub mpg_lost: f64,
     pub mpg_lost_pct: f64,
     pub e_total_deg: f64,
     pub mpg_lost_interval: Option<[f64; 2]>,
+    pub expected_mpg_lost: f64,
+    pub p90_mpg_lost: f64,
     pub straight_weight: f64,
     pub turns: Vec<TurnOut>,
 }
@@ -300,6 +436,12 @@ impl Render for MileageOut {
                 self.mpg_lost_interval
                     .map_or("-".into(), |[lo, hi]| format!("{lo:.4} .. {hi:.4}")),
             ),
+            ("layout", self.layout.clone()),
+            (
+                "expected_mpg_lost",
+                format!("{:.4}", self.expected_mpg_lost),
+            ),
+            ("p90_mpg_lost", format!("{:.4}", self.p90_mpg_lost)),
             ("straight_weight", format!("{:.4}", self.straight_weight)),
         ]
     }

@@ -94,16 +94,16 @@ impl Render for RunOut {
                 "pipeline",
                 "venue",
                 "vehicle",
-                "objective",
-                "r3_m",
+                "layout",
+                "r2_mm",
                 "aa_deg",
-                "r2_m",
+                "r3_mm",
                 "mpg_lost",
+                "expected",
+                "p90",
                 "mpg_lost_95pct",
-                "current_mpg_lost",
-                "near_r3_m",
-                "near_aa_deg",
-                "mpg_per_mm_r3",
+                "current",
+                "at_bound",
                 "mpg_per_deg_aa",
             ],
             self.rows
@@ -113,18 +113,22 @@ impl Render for RunOut {
                         r.pipeline.clone(),
                         r.venue.clone(),
                         r.vehicle.clone(),
-                        format!("{}={:.4}", r.objective, r.objective_value),
-                        format!("{:.4}", r.r3_m),
-                        format!("{:.3}", r.aa_deg),
-                        format!("{:.4}", r.r2_m),
+                        r.detail.layout.clone(),
+                        format!("{:.1}", r.r2_m * 1000.0),
+                        format!("{:.2}", r.aa_deg),
+                        format!("{:.1}", r.r3_m * 1000.0),
                         format!("{:.3}", r.mpg_lost),
+                        num(r.detail.expected_mpg_lost, 3),
+                        num(r.detail.p90_mpg_lost, 3),
                         r.mpg_lost_interval
                             .map_or("-".into(), |i| format!("{:.2}-{:.2}", i.0, i.1)),
                         num(r.current_mpg_lost, 3),
-                        format!("{:.4}-{:.4}", r.near_r3_m.0, r.near_r3_m.1),
-                        format!("{:.2}-{:.2}", r.near_aa_deg.0, r.near_aa_deg.1),
-                        num(r.mpg_per_mm_r3, 4),
-                        num(r.mpg_per_deg_aa, 4),
+                        if r.detail.at_bound.is_empty() {
+                            "-".into()
+                        } else {
+                            r.detail.at_bound.join(",")
+                        },
+                        num(r.mpg_per_deg_aa, 2),
                     ]
                 })
                 .collect(),
@@ -160,8 +164,21 @@ fn stage_line(r: &RunReport) -> String {
 }
 
 /// `run`.
-pub fn run(dirs: &Dirs, names: &[String], force: bool) -> Result<RunOut> {
-    let pipes = pipelines(dirs, names)?;
+pub fn run(
+    dirs: &Dirs,
+    names: &[String],
+    force: bool,
+    tolerance_scale: Option<f64>,
+) -> Result<RunOut> {
+    let mut pipes = pipelines(dirs, names)?;
+    if let Some(k) = tolerance_scale {
+        if !(k.is_finite() && k >= 0.0) {
+            bail!("--tolerance-scale must be a number >= 0, not {k}");
+        }
+        for p in &mut pipes {
+            p.tolerance_scale = k;
+        }
+    }
     let bar = if std::io::stderr().is_terminal() {
         let b = ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::stderr());
         b.set_style(

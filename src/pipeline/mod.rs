@@ -6,6 +6,7 @@ pub mod cache;
 mod geojson_out;
 mod inputs;
 pub mod parquet;
+pub mod records;
 pub mod run;
 pub mod spec;
 pub mod stages;

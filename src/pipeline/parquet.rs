@@ -343,7 +343,21 @@ pub fn read_weights_parquet(path: &Path) -> Result<Weights, InputError> {
         .map_err(|e| invalid(e.to_string()))?;
     let split = super::stages::split_turns_from(split.as_deref().unwrap_or("[]"), w.turns().len())
         .map_err(invalid)?;
-    Ok(w.with_replicates(replicates).with_split(split))
+    let directions = match df.column("direction") {
+        Err(_) => Vec::new(),
+        Ok(c) => {
+            let names: Vec<String> = c
+                .str()
+                .map_err(|e| polars_error(path, e))?
+                .iter()
+                .map(|s| s.unwrap_or("").to_string())
+                .collect();
+            super::stages::directions_from(&radius, &names).map_err(invalid)?
+        }
+    };
+    Ok(w.with_replicates(replicates)
+        .with_split(split)
+        .with_directions(directions))
 }
 
 fn polars_error(path: &Path, e: PolarsError) -> InputError {

@@ -8,9 +8,9 @@
 //! | `ingest` | venue | feature, reverse, format | the trace file's bytes |
 //! | `fit` | venue | noise_m, min_turn_deg, threshold_sigmas | ingest |
 //! | `weights` | venue | bins_m | fit |
-//! | `optimize` | venue × vehicle | objective, model, grid | weights, vehicle |
+//! | `optimize` | venue × vehicle | objective, model, grid, tolerance_scale | weights, vehicle |
 //! | `mileage` | venue × vehicle | model, interval_seed | optimize, weights, vehicle |
-//! | `season` | vehicle | objective, model, grid, event weights | every venue's weights, vehicle |
+//! | `season` | vehicle | objective, model, grid, tolerance_scale, event weights | every venue's weights, vehicle |
 //! | `summary` | pipeline | pipeline name | every mileage and season entry |
 //!
 //! A vehicle's hash is that of its loaded value (the vehicle file and its tire file,
@@ -20,6 +20,7 @@
 use super::cache::{content_hash, Cache, CacheError, KeyParts, Status};
 use super::inputs::{load_vehicle, InputError};
 use super::parquet::{ColumnData, Table};
+use super::records::{DesignDetail, SeasonVenueRecord};
 use super::spec::Pipeline;
 use super::stages::{
     course_from, course_table, fitted_from, fitted_table, meta_f64, num, weights_from,
@@ -27,10 +28,12 @@ use super::stages::{
 };
 use super::venue::{read_venue, trace_format};
 use crate::course::{ingest, IngestOptions};
-use crate::design::{common_sweep, objective, season_objective, ObjectiveKind};
+use crate::design::{
+    assess, common_sweep, recommend, Assessment, Bound, DesignQuery, DesignRow, ObjectiveKind,
+    Recommendation,
+};
 use crate::fit::fit;
-use crate::linkage::{optimize, DesignSpace, Linkage, Precision};
-use crate::mileage::{loss_interval, mileage_loss, sensitivity};
+use crate::linkage::{Axis, Layout, Linkage, NearOptimal, Optimum, Precision};
 use crate::vehicle::Vehicle;
 use crate::weights::Weights;
 use std::collections::BTreeMap;
@@ -69,12 +72,12 @@ fn par_map<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> 
 pub const STAGE_VERSIONS: [(&str, u32); 8] = [
     ("ingest", 1),
     ("fit", 57),
-    ("weights", 5),
-    ("optimize", 1),
-    ("mileage", 3),
-    ("season", 1),
-    ("summary", 1),
-    ("report", 4),
+    ("weights", 6),
+    ("optimize", 2),
+    ("mileage", 4),
+    ("season", 2),
+    ("summary", 2),
+    ("report", 5),
 ];
 
 fn version(stage: &str) -> u32 {
@@ -159,14 +162,32 @@ pub struct SummaryRow {
     pub mpg_lost_interval: Option<(f64, f64)>,
     /// Mileage lost by the vehicle's current linkage, MPG.
     pub current_mpg_lost: Option<f64>,
-    /// Near-optimal tie-rod range, metres.
-    pub near_r3_m: (f64, f64),
+    /// What the near-optimal length range measures: `r3_m` (tie rod) or `r2_m` (arm).
+    pub near_axis: String,
+    /// Near-optimal length range along it, metres.
+    pub near_x_m: (f64, f64),
     /// Near-optimal Ackermann-angle range, degrees.
     pub near_aa_deg: (f64, f64),
     /// MPG lost per mm of tie-rod error.
     pub mpg_per_mm_r3: Option<f64>,
     /// MPG lost per degree of Ackermann-angle error.
     pub mpg_per_deg_aa: Option<f64>,
+    /// Build errors, bounds, layouts, the build sheet and a season's venues.
+    #[serde(flatten)]
+    pub detail: DesignDetail,
+}
+
+impl SummaryRow {
+    /// The recommended linkage, rebuilt from its layout, arm length and angle.
+    pub fn linkage(&self, track_m: f64) -> Result<Linkage, crate::linkage::LinkageError> {
+        let layout = Layout::from_name(&self.detail.layout).unwrap_or(Layout::Behind);
+        match layout {
+            Layout::Behind => Linkage::from_tie_rod(track_m, self.r3_m, self.aa_deg.to_radians()),
+            Layout::Ahead => {
+                Linkage::from_arm_in(layout, track_m, self.r2_m, self.aa_deg.to_radians())
+            }
+        }
+    }
 }
 
 /// What a run produced.
@@ -238,6 +259,7 @@ pub fn plan(ctx: &Context, pipeline: &Pipeline) -> Result<Plan, RunError> {
                 .str("objective", kind.name())
                 .str("model", &model)
                 .u64("grid", pipeline.grid as u64)
+                .f64("tolerance_scale", pipeline.tolerance_scale)
                 .input("vehicle", &c.hash);
             if kind != ObjectiveKind::Area {
                 opt = opt.input("weights", &v.weights.key());
@@ -260,6 +282,7 @@ pub fn plan(ctx: &Context, pipeline: &Pipeline) -> Result<Plan, RunError> {
                     .str("objective", kind.name())
                     .str("model", &model)
                     .u64("grid", pipeline.grid as u64)
+                    .f64("tolerance_scale", pipeline.tolerance_scale)
                     .str(
                         "venues",
                         &events
@@ -507,25 +530,19 @@ pub fn execute(ctx: &Context, plan: &Plan) -> Result<RunReport, RunError> {
         (ctx.tick)(units);
     }
     let kind = p.objective;
-    let precision = Precision {
-        grid: p.grid,
-        ..Precision::default()
-    };
     let mileage_tables: Vec<Table> = par_map(&plan.pairs, |(vi, ci, opt, mil)| {
         let (venue, car) = (&plan.venues[*vi], &plan.vehicles[*ci]);
         let label = format!("{} × {}", venue.name, car.name);
         let t = rec.get(mil, &label, || {
-            let w = weights_of(*vi)?;
+            let events = [(weights_of(*vi)?, 1.0)];
             let v = &car.vehicle;
+            let q = query(v, &events, p);
             let o = rec.get(opt, &label, || {
-                let f = objective(v, kind, common_sweep(v), Some(&w), p.model);
-                Ok(optimum_table(
-                    &best_design(v, &*f, precision, &label)?,
-                    kind,
-                ))
+                let r = recommend(&q).map_err(|e| RunError(format!("optimizing {label}: {e}")))?;
+                Ok(optimum_table(&r, kind))
             })?;
-            let (l, _) = optimum_from(&o, v).map_err(bad_entry("optimize", &label))?;
-            Ok(with_optimum_meta(mileage_table(v, &l, &w, p)?, &o))
+            let r = recommendation_from(&o, v, kind).map_err(bad_entry("optimize", &label))?;
+            mileage_table(&q, &r, p, &label)
         })?;
         (ctx.tick)(units);
         Ok(t)
@@ -549,9 +566,9 @@ pub fn execute(ctx: &Context, plan: &Plan) -> Result<RunReport, RunError> {
                     .map(|(vi, (_, e))| Ok((weights_of(vi)?, *e)))
                     .collect::<Result<_, RunError>>()?;
                 let v = &car.vehicle;
-                let f = season_objective(v, kind, common_sweep(v), &events, p.model);
-                let best = best_design(v, &*f, precision, &label)?;
-                season_table(v, &best, kind, &events, &plan.venues, p)
+                let q = query(v, &events, p);
+                let r = recommend(&q).map_err(|e| RunError(format!("optimizing {label}: {e}")))?;
+                season_table(&q, &r, &plan.venues, p, &label)
             })?;
             (ctx.tick)(units);
             Ok(t)
@@ -568,10 +585,19 @@ pub fn execute(ctx: &Context, plan: &Plan) -> Result<RunReport, RunError> {
         }
         for (ci, t) in season_tables.iter().enumerate() {
             let label = format!("season × {}", plan.vehicles[ci].name);
-            rows.push(
-                row_from_mileage(t, p, "season", &plan.vehicles[ci].name)
-                    .map_err(bad_entry("season", &label))?,
-            );
+            let mut row = row_from_mileage(t, p, "season", &plan.vehicles[ci].name)
+                .map_err(bad_entry("season", &label))?;
+            // Each venue's own design beside the season's.
+            for sv in &mut row.detail.season_venues {
+                if let Some(own) = rows
+                    .iter()
+                    .find(|r| r.venue == sv.venue && r.vehicle == plan.vehicles[ci].name)
+                {
+                    sv.own_mpg_lost = Some(own.mpg_lost);
+                    sv.own_expected_mpg_lost = own.detail.expected_mpg_lost;
+                }
+            }
+            rows.push(row);
         }
         Ok(summary_table(&rows))
     })?;
@@ -604,12 +630,9 @@ pub fn execute(ctx: &Context, plan: &Plan) -> Result<RunReport, RunError> {
                         .map(|((vi, ci, _, _), row)| {
                             let v = &plan.vehicles[*ci].vehicle;
                             let (course, fitted, weights) = &venues[*vi];
-                            let optimum = Linkage::from_tie_rod(
-                                v.chassis.track_m(),
-                                row.r3_m,
-                                row.aa_deg.to_radians(),
-                            )
-                            .map_err(|e| RunError(format!("summary of {}: {e}", p.name)))?;
+                            let optimum = row
+                                .linkage(v.chassis.track_m())
+                                .map_err(|e| RunError(format!("summary of {}: {e}", p.name)))?;
                             Ok(crate::report::ReportPair {
                                 inputs: crate::report::data::PairInputs {
                                     venue: &plan.venues[*vi].name,
@@ -617,12 +640,14 @@ pub fn execute(ctx: &Context, plan: &Plan) -> Result<RunReport, RunError> {
                                     weights,
                                     bins_m: &p.bins_m,
                                     optimum,
-                                    near: (row.near_r3_m, row.near_aa_deg),
+                                    near: (row.near_axis == "r3_m")
+                                        .then_some((row.near_x_m, row.near_aa_deg)),
                                     model: p.model,
                                     grid: p.report_grid,
                                 },
                                 course,
                                 fitted,
+                                row,
                             })
                         })
                         .collect::<Result<_, RunError>>()?;
@@ -686,169 +711,280 @@ fn report_on_disk(dir: &std::path::Path, t: &Table) -> bool {
         .all(|(f, h)| std::fs::read(dir.join(f)).is_ok_and(|b| &content_hash(&b) == h))
 }
 
-/// The best design for `vehicle` in its default design space and constraints.
-fn best_design(
-    vehicle: &Vehicle,
-    f: &crate::linkage::Objective,
-    precision: Precision,
-    label: &str,
-) -> Result<crate::linkage::Optimum, RunError> {
-    optimize(
-        &vehicle.chassis,
-        DesignSpace::for_chassis(&vehicle.chassis),
-        vehicle.constraints(),
-        precision,
-        f,
-    )
-    .map_err(|e| RunError(format!("optimizing {label}: {e}")))
-}
-
-/// The optimum: one row of `r3_m`, `aa_deg`, `r2_m`, `objective_value` (edge units),
-/// `near_r3_lo_m`, `near_r3_hi_m`, `near_aa_lo_deg`, `near_aa_hi_deg`; metadata `objective`.
-fn optimum_table(best: &crate::linkage::Optimum, kind: ObjectiveKind) -> Table {
-    let l = &best.linkage;
-    let one = |v: f64| ColumnData::F64(vec![v]);
-    Table::default()
-        .with("r3_m", one(l.r3_m()))
-        .with("aa_deg", one(l.aa_rad().to_degrees()))
-        .with("r2_m", one(l.r2_m()))
-        .with("objective_value", one(kind.to_edge(best.value)))
-        .with("near_r3_lo_m", one(best.near.r3_m.0))
-        .with("near_r3_hi_m", one(best.near.r3_m.1))
-        .with("near_aa_lo_deg", one(best.near.aa_rad.0.to_degrees()))
-        .with("near_aa_hi_deg", one(best.near.aa_rad.1.to_degrees()))
-        .meta("objective", kind.name())
-}
-
-fn first(t: &Table, name: &str) -> Result<f64, String> {
-    t.f64s(name)?
-        .first()
-        .copied()
-        .ok_or_else(|| format!("column `{name}` is empty"))
-}
-
-fn optimum_from(t: &Table, v: &Vehicle) -> Result<(Linkage, f64), String> {
-    let l = Linkage::from_tie_rod(
-        v.chassis.track_m(),
-        first(t, "r3_m")?,
-        first(t, "aa_deg")?.to_radians(),
-    )
-    .map_err(|e| e.to_string())?;
-    Ok((l, first(t, "objective_value")?))
-}
-
-/// Mileage of one venue × vehicle: rows `optimum` and (when the vehicle has one)
-/// `current`: `linkage` (String), `r3_m`, `aa_deg`, `r2_m`, `mpg_lost`, `mpg_lost_pct`,
-/// `e_total_deg`, `mpg_lost_lo`, `mpg_lost_hi`, `mpg_per_mm_r3`, `mpg_per_deg_aa`
-/// (Float64, null where not known); the optimum's columns of the optimize stage copied
-/// into metadata.
-fn mileage_table(v: &Vehicle, l: &Linkage, w: &Weights, p: &Pipeline) -> Result<Table, RunError> {
-    let energy = v.energy();
-    let mut rows: Vec<(&str, Linkage)> = vec![("optimum", *l)];
-    if let Some(c) = v.current_linkage {
-        rows.push(("current", c));
+/// The design query of pipeline `p` for `v` on `events`.
+fn query<'a>(v: &'a Vehicle, events: &'a [(Weights, f64)], p: &Pipeline) -> DesignQuery<'a> {
+    DesignQuery {
+        vehicle: v,
+        events,
+        objective: p.objective,
+        model: p.model,
+        sweep: common_sweep(v),
+        precision: Precision {
+            grid: p.grid,
+            ..Precision::default()
+        },
+        tolerance_scale: p.tolerance_scale,
     }
-    let mut cols: BTreeMap<&str, Vec<Option<f64>>> = BTreeMap::new();
-    for (what, l) in &rows {
-        let loss = mileage_loss(&v.chassis, l, w, &energy, p.model).map_err(|e| {
+}
+
+/// The optimize stage's table: one row per design (`design`: `recommended`, `nominal`,
+/// `layout:behind`, `layout:ahead`) with `layout`, `from` (`r3` or `r2`: the length the
+/// linkage is rebuilt from, as the search built it), `r3_m`, `aa_deg`, `r2_m`,
+/// `objective_value` (edge units); metadata `objective`, `robust`, `at_bound` (JSON
+/// names), the recommended design's near-optimal region (`near_axis`, `near_lo_m`,
+/// `near_hi_m`, `near_aa_lo_deg`, `near_aa_hi_deg`) and `objective_value`.
+fn optimum_table(r: &Recommendation, kind: ObjectiveKind) -> Table {
+    let mut designs: Vec<(String, &Optimum)> = vec![
+        ("recommended".into(), &r.recommended),
+        ("nominal".into(), &r.nominal),
+    ];
+    for (layout, o) in &r.layouts {
+        designs.push((format!("layout:{}", layout.name()), o));
+    }
+    let col =
+        |f: &dyn Fn(&Optimum) -> f64| ColumnData::F64(designs.iter().map(|d| f(d.1)).collect());
+    let from = |o: &Optimum| match o.near.axis {
+        Axis::TieRod => "r3",
+        Axis::Arm(_) => "r2",
+    };
+    let n = &r.recommended.near;
+    Table::default()
+        .with(
+            "design",
+            ColumnData::Str(designs.iter().map(|d| d.0.clone()).collect()),
+        )
+        .with(
+            "layout",
+            ColumnData::Str(
+                designs
+                    .iter()
+                    .map(|d| d.1.linkage.layout().name().into())
+                    .collect(),
+            ),
+        )
+        .with(
+            "from",
+            ColumnData::Str(designs.iter().map(|d| from(d.1).into()).collect()),
+        )
+        .with("r3_m", col(&|o| o.linkage.r3_m()))
+        .with("aa_deg", col(&|o| o.linkage.aa_rad().to_degrees()))
+        .with("r2_m", col(&|o| o.linkage.r2_m()))
+        .with("objective_value", col(&|o| kind.to_edge(o.value)))
+        .meta("objective", kind.name())
+        .meta("robust", r.robust.to_string())
+        .meta(
+            "at_bound",
+            serde_json::to_string(&r.at_bound.iter().map(|b| b.name()).collect::<Vec<_>>())
+                .expect("strings serialise"),
+        )
+        .meta(
+            "near_axis",
+            if from(&r.recommended) == "r3" {
+                "r3_m"
+            } else {
+                "r2_m"
+            },
+        )
+        .meta("near_lo_m", num(n.x_m.0))
+        .meta("near_hi_m", num(n.x_m.1))
+        .meta("near_aa_lo_deg", num(n.aa_rad.0.to_degrees()))
+        .meta("near_aa_hi_deg", num(n.aa_rad.1.to_degrees()))
+        .meta("objective_value", num(kind.to_edge(r.recommended.value)))
+}
+
+/// The recommendation back from the optimize stage's table.
+fn recommendation_from(
+    t: &Table,
+    v: &Vehicle,
+    kind: ObjectiveKind,
+) -> Result<Recommendation, String> {
+    let (design, layout, from) = (t.strs("design")?, t.strs("layout")?, t.strs("from")?);
+    let (r3, aa, r2, value) = (
+        t.f64s("r3_m")?,
+        t.f64s("aa_deg")?,
+        t.f64s("r2_m")?,
+        t.f64s("objective_value")?,
+    );
+    let track = v.chassis.track_m();
+    let mut out: Vec<(String, Optimum)> = Vec::new();
+    for i in 0..design.len() {
+        let lay = Layout::from_name(&layout[i])
+            .ok_or_else(|| format!("unknown layout `{}`", layout[i]))?;
+        let aa_rad = aa[i].to_radians();
+        let (linkage, axis) = match from[i].as_str() {
+            "r3" => (
+                Linkage::from_tie_rod_in(lay, track, r3[i], aa_rad),
+                Axis::TieRod,
+            ),
+            _ => (
+                Linkage::from_arm_in(lay, track, r2[i], aa_rad),
+                Axis::Arm(lay),
+            ),
+        };
+        let linkage = linkage.map_err(|e| e.to_string())?;
+        out.push((
+            design[i].clone(),
+            Optimum {
+                linkage,
+                value: kind.from_edge(value[i]),
+                near: NearOptimal {
+                    threshold: f64::NAN,
+                    axis,
+                    x_m: (axis.of(&linkage), axis.of(&linkage)),
+                    aa_rad: (aa_rad, aa_rad),
+                },
+            },
+        ));
+    }
+    let get = |name: &str| {
+        out.iter()
+            .find(|d| d.0 == name)
+            .map(|d| d.1)
+            .ok_or_else(|| format!("no `{name}` design"))
+    };
+    let mut recommended = get("recommended")?;
+    recommended.near.x_m = (meta_f64(t, "near_lo_m")?, meta_f64(t, "near_hi_m")?);
+    recommended.near.aa_rad = (
+        meta_f64(t, "near_aa_lo_deg")?.to_radians(),
+        meta_f64(t, "near_aa_hi_deg")?.to_radians(),
+    );
+    let at_bound: Vec<String> = serde_json::from_str(t.meta_value("at_bound").unwrap_or("[]"))
+        .map_err(|e| format!("metadata `at_bound`: {e}"))?;
+    Ok(Recommendation {
+        recommended,
+        nominal: get("nominal")?,
+        layouts: out
+            .iter()
+            .filter_map(|(name, o)| {
+                let l = Layout::from_name(name.strip_prefix("layout:")?)?;
+                Some((l, *o))
+            })
+            .collect(),
+        robust: t.meta_value("robust") == Some("true"),
+        at_bound: at_bound
+            .iter()
+            .map(|b| Bound::from_name(b).ok_or_else(|| format!("unknown bound `{b}`")))
+            .collect::<Result<_, _>>()?,
+    })
+}
+
+/// Mileage of one venue × vehicle (or of a season): rows `recommended`, `nominal`,
+/// `current` (when the vehicle has one) and `layout:NAME` per layout searched, with
+/// `linkage` (String), `layout`, `r3_m`, `aa_deg`, `r2_m`, `mpg_lost`, `mpg_lost_pct`,
+/// `e_total_deg`, `mpg_lost_lo`, `mpg_lost_hi`, `mpg_per_mm_r3`, `mpg_per_deg_aa`,
+/// `expected_mpg_lost`, `p90_mpg_lost` (Float64, null where not known); metadata
+/// `detail` (JSON: [`DesignDetail`]) and the optimize stage's summary values.
+fn mileage_table(
+    q: &DesignQuery,
+    r: &Recommendation,
+    p: &Pipeline,
+    label: &str,
+) -> Result<Table, RunError> {
+    let a: Assessment = assess(q, r, p.interval_seed)
+        .ok_or_else(|| RunError(format!("{label}: no course to price the design on")))?
+        .map_err(|e| {
             RunError(format!(
-                "the {what} linkage of {} cannot steer: {e}",
-                v.name
+                "the recommended linkage of {label} cannot steer: {e}"
             ))
         })?;
-        let interval = loss_interval(&v.chassis, l, w, &energy, p.model, p.interval_seed);
-        let sens = sensitivity(&v.chassis, l, w, &energy, p.model).ok();
-        for (k, val) in [
-            ("r3_m", Some(l.r3_m())),
-            ("aa_deg", Some(l.aa_rad().to_degrees())),
-            ("r2_m", Some(l.r2_m())),
-            ("mpg_lost", Some(loss.mpg_lost)),
-            ("mpg_lost_pct", Some(loss.mpg_lost_pct)),
-            ("e_total_deg", Some(loss.e_total_rad.to_degrees())),
-            ("mpg_lost_lo", interval.map(|i| i.0)),
-            ("mpg_lost_hi", interval.map(|i| i.1)),
-            ("mpg_per_mm_r3", sens.map(|s| s.mpg_per_mm_r3)),
-            ("mpg_per_deg_aa", sens.map(|s| s.mpg_per_deg_aa)),
-        ] {
-            cols.entry(k).or_default().push(val);
-        }
+    let mut rows: Vec<(String, &DesignRow)> = vec![
+        ("recommended".into(), &a.recommended),
+        ("nominal".into(), &a.nominal),
+    ];
+    if let Some(c) = &a.current {
+        rows.push(("current".into(), c));
     }
-    let mut t = Table::default().with(
-        "linkage",
-        ColumnData::Str(rows.iter().map(|r| r.0.to_string()).collect()),
-    );
-    for k in [
-        "r3_m",
-        "aa_deg",
-        "r2_m",
-        "mpg_lost",
-        "mpg_lost_pct",
-        "e_total_deg",
-        "mpg_lost_lo",
-        "mpg_lost_hi",
-        "mpg_per_mm_r3",
-        "mpg_per_deg_aa",
-    ] {
-        t = t.with(k, ColumnData::OptF64(cols.remove(k).unwrap_or_default()));
+    for (layout, d) in &a.layouts {
+        rows.push((format!("layout:{}", layout.name()), d));
     }
-    Ok(t)
-}
-
-/// The season design: rows per venue (`venue`, `event_weight`, `mpg_lost` at the season
-/// design, `r3_m`, `aa_deg`, `r2_m`) and the objective's optimum in metadata.
-fn season_table(
-    v: &Vehicle,
-    best: &crate::linkage::Optimum,
-    kind: ObjectiveKind,
-    events: &[(Weights, f64)],
-    venues: &[VenueKeys],
-    p: &Pipeline,
-) -> Result<Table, RunError> {
-    let energy = v.energy();
-    let l = &best.linkage;
-    let mut mpg = Vec::new();
-    for (vk, (w, _)) in venues.iter().zip(events) {
-        mpg.push(
-            mileage_loss(&v.chassis, l, w, &energy, p.model)
-                .map_err(|e| RunError(format!("the season design cannot steer {}: {e}", vk.name)))?
-                .mpg_lost,
-        );
-    }
-    let n = events.len();
+    let opt = |f: &dyn Fn(&DesignRow) -> Option<f64>| {
+        ColumnData::OptF64(rows.iter().map(|(_, d)| f(d)).collect())
+    };
     let t = Table::default()
         .with(
-            "venue",
-            ColumnData::Str(venues.iter().map(|v| v.name.clone()).collect()),
+            "linkage",
+            ColumnData::Str(rows.iter().map(|r| r.0.clone()).collect()),
         )
         .with(
-            "event_weight",
-            ColumnData::F64(events.iter().map(|e| e.1).collect()),
+            "layout",
+            ColumnData::Str(
+                rows.iter()
+                    .map(|r| r.1.linkage.layout().name().into())
+                    .collect(),
+            ),
         )
-        .with("mpg_lost", ColumnData::F64(mpg))
-        .with("r3_m", ColumnData::F64(vec![l.r3_m(); n]))
-        .with("aa_deg", ColumnData::F64(vec![l.aa_rad().to_degrees(); n]))
-        .with("r2_m", ColumnData::F64(vec![l.r2_m(); n]));
-    Ok(with_optimum_meta(t, &optimum_table(best, kind)))
+        .with("r3_m", opt(&|d| Some(d.linkage.r3_m())))
+        .with("aa_deg", opt(&|d| Some(d.linkage.aa_rad().to_degrees())))
+        .with("r2_m", opt(&|d| Some(d.linkage.r2_m())))
+        .with("mpg_lost", opt(&|d| Some(d.mpg_lost)))
+        .with("mpg_lost_pct", opt(&|d| Some(d.mpg_lost_pct)))
+        .with("e_total_deg", opt(&|d| Some(d.e_total_rad.to_degrees())))
+        .with("mpg_lost_lo", opt(&|d| d.interval.map(|i| i.0)))
+        .with("mpg_lost_hi", opt(&|d| d.interval.map(|i| i.1)))
+        .with(
+            "mpg_per_mm_r3",
+            opt(&|d| d.sensitivity.map(|s| s.mpg_per_mm_r3)),
+        )
+        .with(
+            "mpg_per_deg_aa",
+            opt(&|d| d.sensitivity.map(|s| s.mpg_per_deg_aa)),
+        )
+        .with(
+            "expected_mpg_lost",
+            opt(&|d| Some(d.build.expected_mpg).filter(|x| x.is_finite())),
+        )
+        .with(
+            "p90_mpg_lost",
+            opt(&|d| Some(d.build.p90_mpg).filter(|x| x.is_finite())),
+        )
+        .meta(
+            "detail",
+            serde_json::to_string(&DesignDetail::of(r, &a)).expect("records serialise"),
+        );
+    Ok(with_optimum_meta(t, &optimum_table(r, q.objective)))
 }
 
-/// `t` with the optimum's one-row columns (objective value, near-optimal ranges) as
-/// metadata, so a summary needs no other entry.
-fn with_optimum_meta(mut t: Table, optimum: &Table) -> Table {
-    for (name, c) in &optimum.columns {
-        if let ColumnData::F64(x) = c {
-            t = t.meta(name, num(x[0]));
-        }
+/// The season design: [`mileage_table`] over the events, and metadata `season_venues`
+/// (JSON: per venue, its event weight and the season design's nominal and expected loss
+/// there).
+fn season_table(
+    q: &DesignQuery,
+    r: &Recommendation,
+    venues: &[VenueKeys],
+    p: &Pipeline,
+    label: &str,
+) -> Result<Table, RunError> {
+    let l = &r.recommended.linkage;
+    let mut per_venue = Vec::new();
+    for (vk, (w, e)) in venues.iter().zip(q.events) {
+        let one = [(w.clone(), *e)];
+        let sub = DesignQuery { events: &one, ..*q };
+        let miss = || RunError(format!("the season design cannot steer {}", vk.name));
+        per_venue.push(SeasonVenueRecord {
+            venue: vk.name.clone(),
+            event_weight: *e,
+            mpg_lost: sub.nominal_loss(l).ok_or_else(miss)?,
+            expected_mpg_lost: sub.expected_loss(l, q.tolerance_scale).ok_or_else(miss)?,
+            own_mpg_lost: None,
+            own_expected_mpg_lost: None,
+        });
     }
-    t.meta(
-        "objective",
-        optimum
-            .meta_value("objective")
-            .unwrap_or_default()
-            .to_string(),
-    )
+    Ok(mileage_table(q, r, p, label)?.meta(
+        "season_venues",
+        serde_json::to_string(&per_venue).expect("records serialise"),
+    ))
 }
 
-/// A summary row from a mileage entry (its optimum row) or a season entry.
+/// `t` with the optimize table's metadata (objective value, near-optimal region,
+/// bounds), so a summary needs no other entry.
+fn with_optimum_meta(mut t: Table, optimum: &Table) -> Table {
+    for (k, v) in &optimum.metadata {
+        t = t.meta(k, v.clone());
+    }
+    t
+}
+
+/// A summary row from a mileage or season entry (its `recommended` row).
 fn row_from_mileage(
     t: &Table,
     p: &Pipeline,
@@ -856,32 +992,6 @@ fn row_from_mileage(
     vehicle: &str,
 ) -> Result<SummaryRow, String> {
     let kind = p.objective;
-    if venue == "season" {
-        let w = t.f64s("event_weight")?;
-        let m = t.f64s("mpg_lost")?;
-        let total: f64 = w.iter().sum();
-        let mean = w.iter().zip(&m).map(|(w, m)| w * m).sum::<f64>() / total;
-        return Ok(SummaryRow {
-            pipeline: p.name.clone(),
-            venue: venue.into(),
-            vehicle: vehicle.into(),
-            objective: kind.name().into(),
-            objective_value: meta_f64(t, "objective_value")?,
-            r3_m: first(t, "r3_m")?,
-            aa_deg: first(t, "aa_deg")?,
-            r2_m: first(t, "r2_m")?,
-            mpg_lost: mean,
-            mpg_lost_interval: None,
-            current_mpg_lost: None,
-            near_r3_m: (meta_f64(t, "near_r3_lo_m")?, meta_f64(t, "near_r3_hi_m")?),
-            near_aa_deg: (
-                meta_f64(t, "near_aa_lo_deg")?,
-                meta_f64(t, "near_aa_hi_deg")?,
-            ),
-            mpg_per_mm_r3: None,
-            mpg_per_deg_aa: None,
-        });
-    }
     let which = t.strs("linkage")?;
     let col = |k: &str| t.opt_f64s(k);
     let at = |k: &str, row: &str| -> Result<Option<f64>, String> {
@@ -891,7 +1001,13 @@ fn row_from_mileage(
             .position(|w| w == row)
             .and_then(|i| c.get(i).copied().flatten()))
     };
-    let need = |k: &str| at(k, "optimum")?.ok_or_else(|| format!("no optimum `{k}`"));
+    let need = |k: &str| at(k, "recommended")?.ok_or_else(|| format!("no recommended `{k}`"));
+    let mut detail: DesignDetail = serde_json::from_str(t.meta_value("detail").unwrap_or("{}"))
+        .map_err(|e| format!("metadata `detail`: {e}"))?;
+    if let Some(sv) = t.meta_value("season_venues") {
+        detail.season_venues =
+            serde_json::from_str(sv).map_err(|e| format!("metadata `season_venues`: {e}"))?;
+    }
     Ok(SummaryRow {
         pipeline: p.name.clone(),
         venue: venue.into(),
@@ -902,15 +1018,17 @@ fn row_from_mileage(
         aa_deg: need("aa_deg")?,
         r2_m: need("r2_m")?,
         mpg_lost: need("mpg_lost")?,
-        mpg_lost_interval: at("mpg_lost_lo", "optimum")?.zip(at("mpg_lost_hi", "optimum")?),
+        mpg_lost_interval: at("mpg_lost_lo", "recommended")?.zip(at("mpg_lost_hi", "recommended")?),
         current_mpg_lost: at("mpg_lost", "current")?,
-        near_r3_m: (meta_f64(t, "near_r3_lo_m")?, meta_f64(t, "near_r3_hi_m")?),
+        near_axis: t.meta_value("near_axis").unwrap_or("r3_m").to_string(),
+        near_x_m: (meta_f64(t, "near_lo_m")?, meta_f64(t, "near_hi_m")?),
         near_aa_deg: (
             meta_f64(t, "near_aa_lo_deg")?,
             meta_f64(t, "near_aa_hi_deg")?,
         ),
-        mpg_per_mm_r3: at("mpg_per_mm_r3", "optimum")?,
-        mpg_per_deg_aa: at("mpg_per_deg_aa", "optimum")?,
+        mpg_per_mm_r3: at("mpg_per_mm_r3", "recommended")?,
+        mpg_per_deg_aa: at("mpg_per_deg_aa", "recommended")?,
+        detail,
     })
 }
 
@@ -920,16 +1038,17 @@ const SUMMARY_F64: [&str; 9] = [
     "aa_deg",
     "r2_m",
     "mpg_lost",
-    "near_r3_lo_m",
-    "near_r3_hi_m",
+    "near_lo_m",
+    "near_hi_m",
     "near_aa_lo_deg",
     "near_aa_hi_deg",
 ];
 
 /// The summary: `pipeline`, `venue`, `vehicle`, `objective` (String); `objective_value`,
-/// `r3_m`, `aa_deg`, `r2_m`, `mpg_lost`, near-optimal `near_r3_lo_m` … `near_aa_hi_deg`
+/// `r3_m`, `aa_deg`, `r2_m`, `mpg_lost`, near-optimal `near_lo_m` … `near_aa_hi_deg`
 /// (Float64); `mpg_lost_lo`, `mpg_lost_hi`, `current_mpg_lost`, `mpg_per_mm_r3`,
-/// `mpg_per_deg_aa` (Float64, null where not known).
+/// `mpg_per_deg_aa` (Float64, null where not known); `near_axis` and `detail` (JSON:
+/// [`DesignDetail`]) (String).
 fn summary_table(rows: &[SummaryRow]) -> Table {
     let s = |g: fn(&SummaryRow) -> String| ColumnData::Str(rows.iter().map(g).collect());
     let o = |g: fn(&SummaryRow) -> Option<f64>| ColumnData::OptF64(rows.iter().map(g).collect());
@@ -939,8 +1058,8 @@ fn summary_table(rows: &[SummaryRow]) -> Table {
         |r| r.aa_deg,
         |r| r.r2_m,
         |r| r.mpg_lost,
-        |r| r.near_r3_m.0,
-        |r| r.near_r3_m.1,
+        |r| r.near_x_m.0,
+        |r| r.near_x_m.1,
         |r| r.near_aa_deg.0,
         |r| r.near_aa_deg.1,
     ];
@@ -957,6 +1076,11 @@ fn summary_table(rows: &[SummaryRow]) -> Table {
         .with("current_mpg_lost", o(|r| r.current_mpg_lost))
         .with("mpg_per_mm_r3", o(|r| r.mpg_per_mm_r3))
         .with("mpg_per_deg_aa", o(|r| r.mpg_per_deg_aa))
+        .with("near_axis", s(|r| r.near_axis.clone()))
+        .with(
+            "detail",
+            s(|r| serde_json::to_string(&r.detail).expect("records serialise")),
+        )
 }
 
 fn summary_from(t: &Table) -> Result<Vec<SummaryRow>, String> {
@@ -979,6 +1103,11 @@ fn summary_from(t: &Table) -> Result<Vec<SummaryRow>, String> {
         t.opt_f64s("current_mpg_lost")?,
     );
     let (sr3, saa) = (t.opt_f64s("mpg_per_mm_r3")?, t.opt_f64s("mpg_per_deg_aa")?);
+    let (axis, detail) = (t.strs("near_axis")?, t.strs("detail")?);
+    let details = detail
+        .iter()
+        .map(|d| serde_json::from_str(d).map_err(|e| format!("column `detail`: {e}")))
+        .collect::<Result<Vec<DesignDetail>, String>>()?;
     Ok((0..pipe.len())
         .map(|i| SummaryRow {
             pipeline: pipe[i].clone(),
@@ -992,10 +1121,12 @@ fn summary_from(t: &Table) -> Result<Vec<SummaryRow>, String> {
             mpg_lost: v[4][i],
             mpg_lost_interval: lo[i].zip(hi[i]),
             current_mpg_lost: cur[i],
-            near_r3_m: (v[5][i], v[6][i]),
+            near_axis: axis[i].clone(),
+            near_x_m: (v[5][i], v[6][i]),
             near_aa_deg: (v[7][i], v[8][i]),
             mpg_per_mm_r3: sr3[i],
             mpg_per_deg_aa: saa[i],
+            detail: details[i].clone(),
         })
         .collect())
 }

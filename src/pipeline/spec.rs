@@ -16,6 +16,7 @@
 //! objective = "mileage"          # area | track | mileage
 //! model = "paper"                # paper | induced
 //! grid = 48
+//! tolerance_scale = 1.0          # multiplies the vehicles' [build] tolerances (0: exact)
 //!
 //! [mileage]
 //! interval_seed = 1
@@ -82,6 +83,7 @@ struct OptimizeTable {
     objective: Option<Objective>,
     model: Option<ModelName>,
     grid: Option<usize>,
+    tolerance_scale: Option<f64>,
 }
 
 #[derive(Deserialize, Default)]
@@ -146,6 +148,8 @@ pub struct Pipeline {
     pub model: LossModel,
     /// Grid points per axis of the optimizer's basin scan.
     pub grid: usize,
+    /// Multiplies every vehicle's build tolerances (0: an exact build).
+    pub tolerance_scale: f64,
     /// Seed of the mileage interval's Monte Carlo.
     pub interval_seed: u64,
     /// Season event weights per venue (all venues), when a season optimum is wanted.
@@ -253,6 +257,14 @@ pub fn load_pipeline(path: &Path, all_venues: &[String]) -> Result<Pipeline, Inp
             format!("must be 4 to 400, not {grid}"),
         ));
     }
+    let tolerance_scale = f.optimize.tolerance_scale.unwrap_or(1.0);
+    if !(tolerance_scale.is_finite() && tolerance_scale >= 0.0) {
+        return Err(bad(
+            Some("optimize"),
+            "tolerance_scale",
+            format!("must be a number >= 0, not {tolerance_scale}"),
+        ));
+    }
     let season = match f.season {
         None => None,
         Some(s) => {
@@ -291,6 +303,7 @@ pub fn load_pipeline(path: &Path, all_venues: &[String]) -> Result<Pipeline, Inp
         ));
     }
     Ok(Pipeline {
+        tolerance_scale,
         report: f.report.enabled.unwrap_or(true),
         report_grid,
         name: path

@@ -234,6 +234,11 @@ pub fn weights_table(w: &Weights, bin_edges_m: &[f64]) -> Table {
     let mut length: Vec<f64> = t.iter().map(|t| t.length_m).collect();
     let mut weight: Vec<f64> = t.iter().map(|t| t.weight).collect();
     let mut bin: Vec<String> = t.iter().map(|t| bin_of(t.radius_m)).collect();
+    let mut direction: Vec<String> = t
+        .iter()
+        .map(|t| direction_name(t.direction).into())
+        .collect();
+    direction.push(String::new());
     radius.push(None);
     se.push(None);
     length.push(w.straight_length_m());
@@ -255,6 +260,7 @@ pub fn weights_table(w: &Weights, bin_edges_m: &[f64]) -> Table {
         .with("length_m", ColumnData::F64(length))
         .with("weight", ColumnData::F64(weight))
         .with("bin", ColumnData::Str(bin))
+        .with("direction", ColumnData::Str(direction))
         .meta("total_length_m", num(w.total_length_m()))
         .meta("histogram", serde_json::Value::from(histogram).to_string())
         .meta(
@@ -281,9 +287,41 @@ pub fn weights_from(t: &Table) -> Result<Weights, String> {
         .map(|(_, s)| s);
     let replicates = replicates_from(t.meta_value("replicates").unwrap_or("[]"))?;
     let split = split_turns_from(t.meta_value("split_turns").unwrap_or("[]"), w.turns().len())?;
+    let directions = directions_from(&radius, &t.strs("direction")?)?;
     Ok(w.with_radius_se(ses)
+        .with_directions(directions)
         .with_replicates(replicates)
         .with_split(split))
+}
+
+/// A turn direction's name in a weights table: `left`, `right`, or empty (not known).
+pub(super) fn direction_name(d: Option<crate::fit::Direction>) -> &'static str {
+    match d {
+        Some(crate::fit::Direction::Left) => "left",
+        Some(crate::fit::Direction::Right) => "right",
+        None => "",
+    }
+}
+
+/// The turns' directions from a weights table's `direction` column (one per row, the
+/// straights' rows skipped).
+pub(super) fn directions_from(
+    radius: &[Option<f64>],
+    names: &[String],
+) -> Result<Vec<Option<crate::fit::Direction>>, String> {
+    radius
+        .iter()
+        .zip(names)
+        .filter(|(r, _)| r.is_some())
+        .map(|(_, n)| match n.as_str() {
+            "left" => Ok(Some(crate::fit::Direction::Left)),
+            "right" => Ok(Some(crate::fit::Direction::Right)),
+            "" => Ok(None),
+            other => Err(format!(
+                "column `direction`: `{other}` is not left, right or empty"
+            )),
+        })
+        .collect()
 }
 
 /// Which turns are arcs of a turn fitted as several, from a weights table's
