@@ -110,6 +110,24 @@ fn surface_writes_parquet_that_polars_reads() {
     );
 }
 
+/// The bundled vehicle without its `[build]` table (a path to a copy in `dir`).
+fn paper_car(dir: &std::path::Path) -> String {
+    let text = std::fs::read_to_string(root().join("data/vehicles/psu-2010.toml")).unwrap();
+    let cut = text
+        .find("[build]")
+        .expect("the bundled car has a [build] table");
+    let text = text[..cut].replace(
+        "tire = \"michelin-45-75r16\"",
+        &format!(
+            "tire = \"{}\"",
+            root().join("data/tires/michelin-45-75r16.toml").display()
+        ),
+    );
+    let path = dir.join("paper-car.toml");
+    std::fs::write(&path, text).unwrap();
+    path.display().to_string()
+}
+
 #[test]
 fn optimize_beats_every_grid_cell_and_keeps_the_constraints() {
     let dir = scratch("optimize");
@@ -125,7 +143,9 @@ fn optimize_beats_every_grid_cell_and_keeps_the_constraints() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    let opt = json(&["optimize", "--vehicle", "psu-2010", "--objective", "area"]);
+    // The paper's search: the bundled car without its packaging range.
+    let vehicle = paper_car(&dir);
+    let opt = json(&["optimize", "--vehicle", &vehicle, "--objective", "area"]);
     assert!(
         f(&opt, "value") <= f(&grid["best"], "value") + 1e-12,
         "{opt} vs {grid}"
@@ -133,7 +153,8 @@ fn optimize_beats_every_grid_cell_and_keeps_the_constraints() {
     // The 8 m rule: the outer front wheel's radius WB / sin δo at lock is at most 8 m.
     assert!(1.6 / f(&opt, "lock_outside_deg").to_radians().sin() <= 8.0 + 1e-9);
     let near = &opt["near_optimal"];
-    let r3 = near["r3_m"].as_array().unwrap();
+    assert_eq!(near["axis"], "r3_m");
+    let r3 = near["length_m"].as_array().unwrap();
     assert!(
         r3[0].as_f64().unwrap() <= f(&opt, "r3_m") && f(&opt, "r3_m") <= r3[1].as_f64().unwrap()
     );
@@ -164,7 +185,13 @@ fn track_and_mileage_objectives_agree_under_the_paper_model() {
     let scale = 4700.0 * 5695.653502810963 / 17.15;
     let e_track = f(&track, "value").to_radians();
     assert!((f(&mileage, "value") - scale * e_track).abs() < 1e-6 * f(&mileage, "value"));
-    assert!((f(&track, "mpg_lost") - f(&mileage, "value")).abs() < 1e-6 * f(&mileage, "value"));
+    // Both minimise the expected loss over the build errors: the same design.
+    assert!(
+        (f(&track, "expected_mpg_lost") - f(&mileage, "value")).abs() < 1e-6 * f(&mileage, "value")
+    );
+    assert!(
+        (f(&track, "mpg_lost") - f(&mileage, "mpg_lost")).abs() < 1e-6 * f(&mileage, "mpg_lost")
+    );
     let s = &mileage["sensitivity"];
     assert!(
         f(s, "mpg_per_mm_r3") >= 0.0 && f(s, "mpg_per_deg_aa") >= 0.0,

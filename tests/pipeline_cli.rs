@@ -68,14 +68,53 @@ fn the_main_job_runs_every_pipeline_and_a_rerun_computes_nothing() {
     let pipelines = std::fs::read_dir(bundled()).unwrap().count();
     assert_eq!(rows.len(), (pipelines - 1) + venues + 1, "{cold}");
     for r in rows {
-        let (r3, aa) = (f(r, "r3_m"), f(r, "aa_deg"));
-        assert!(r3 > 0.0 && r3 < 0.6255 && aa > 0.0 && aa < 90.0, "{r}");
-        assert!((f(r, "r2_m") - (0.6255 - r3) / (2.0 * aa.to_radians().sin())).abs() < 1e-9);
+        let (r3, aa, r2) = (f(r, "r3_m"), f(r, "aa_deg"), f(r, "r2_m"));
+        assert!(r3 > 0.0 && aa > 0.0 && aa < 90.0, "{r}");
+        // Eq. 3 in the layout the design has: the tie rod behind the axle is shorter
+        // than the track, ahead of it longer.
+        let sign = match r["layout"].as_str().unwrap() {
+            "behind" => 1.0,
+            "ahead" => -1.0,
+            other => panic!("layout {other}"),
+        };
+        assert!(
+            (r2 - sign * (0.6255 - r3) / (2.0 * aa.to_radians().sin())).abs() < 1e-9,
+            "{r}"
+        );
         assert!(f(r, "mpg_lost") >= 0.0);
-        let near = r["near_r3_m"].as_array().unwrap();
-        assert!(near[0].as_f64().unwrap() <= r3 + 1e-12 && r3 <= near[1].as_f64().unwrap() + 1e-12);
+        // The bundled car has a packaging range: arms a team can build, off the R3 box edge.
+        assert!((0.040 - 1e-12..=0.090 + 1e-12).contains(&r2), "{r}");
+        let bounds: Vec<&str> = r["at_bound"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|b| b.as_str().unwrap())
+            .collect();
+        assert!(!bounds.contains(&"r3_box_max"), "{r}");
+        if (r2 - 0.090).abs() < 1e-9 {
+            assert!(bounds.contains(&"arm_max"), "{r}");
+        }
+        // Build errors cost: the expectation is above the exact build, the 90th
+        // percentile above that.
+        assert!(f(r, "expected_mpg_lost") > f(r, "mpg_lost"), "{r}");
+        assert!(f(r, "p90_mpg_lost") > f(r, "expected_mpg_lost"), "{r}");
+        assert!(
+            f(&r["nominal_optimum"], "mpg_lost") <= f(r, "mpg_lost") + 1e-9,
+            "{r}"
+        );
+        assert!(
+            f(r, "expected_mpg_lost") <= f(&r["nominal_optimum"], "expected_mpg_lost") + 1e-9,
+            "{r}"
+        );
+        let x = if r["near_axis"] == "r2_m" { r2 } else { r3 };
+        let near = r["near_x_m"].as_array().unwrap();
+        assert!(near[0].as_f64().unwrap() <= x + 1e-12 && x <= near[1].as_f64().unwrap() + 1e-12);
+        let sheet = &r["build_sheet"];
+        assert!((f(sheet, "arm_mm") - r2 * 1000.0).abs() < 0.01, "{sheet}");
+        assert!(!sheet["valley"].as_array().unwrap().is_empty(), "{sheet}");
     }
-    // The season design loses, on average, at least as much as each venue's own optimum.
+    // The season design loses, on average, at least as much as each venue's own design
+    // (both chosen by the expected loss).
     let season = rows
         .iter()
         .find(|r| r["pipeline"] == "season" && r["venue"] == "season")
@@ -83,11 +122,26 @@ fn the_main_job_runs_every_pipeline_and_a_rerun_computes_nothing() {
     let own: Vec<f64> = rows
         .iter()
         .filter(|r| r["pipeline"] == "season" && r["venue"] != "season")
-        .map(|r| f(r, "mpg_lost"))
+        .map(|r| f(r, "expected_mpg_lost"))
         .collect();
     assert_eq!(own.len(), venues);
     let mean = own.iter().sum::<f64>() / own.len() as f64;
-    assert!(f(season, "mpg_lost") >= mean - 1e-9, "{season} vs {mean}");
+    assert!(
+        f(season, "expected_mpg_lost") >= mean - 1e-9,
+        "{season} vs {mean}"
+    );
+    // The season row names every venue it took, with that venue's own design beside it,
+    // and has its interval and sensitivity.
+    let sv = season["season_venues"].as_array().unwrap();
+    assert_eq!(sv.len(), venues, "{season}");
+    for v in sv {
+        assert!(
+            f(v, "mpg_lost") >= 0.0 && f(v, "own_mpg_lost") >= 0.0,
+            "{v}"
+        );
+    }
+    assert!(season["mpg_lost_interval"].is_array(), "{season}");
+    assert!(f(season, "mpg_per_deg_aa") >= 0.0, "{season}");
     assert!(statuses(&cold).iter().any(|s| s.1 == "computed"));
     // Nothing changed: nothing is computed, and the answer is the same.
     let (warm, _) = run_json(&cache, &bundled(), &[]);
@@ -364,11 +418,20 @@ fn svg_contents(svg: &str) -> (String, usize) {
                     shapes += 1;
                 }
             }
-            Event::Text(t) if in_text => {
-                text.push_str(&t.xml10_content());
+            Event::Text(t) if in_text => text.push_str(&t.xml10_content()),
+            // quick-xml hands `&apos;` and the like over on their own.
+            Event::GeneralRef(r) if in_text => text.push(match &r[..] {
+                "apos" => '\'',
+                "quot" => '"',
+                "amp" => '&',
+                "lt" => '<',
+                "gt" => '>',
+                other => panic!("an unexpected entity &{other};"),
+            }),
+            Event::End(e) if e.local_name().as_ref() == "text" => {
+                in_text = false;
                 text.push('\n');
             }
-            Event::End(e) if e.local_name().as_ref() == "text" => in_text = false,
             Event::Eof => break,
             _ => {}
         }
@@ -430,10 +493,20 @@ fn every_figure_renders_for_every_bundled_venue_and_the_page_links_only_real_fil
             vec![
                 "tie-rod length R3 (m)",
                 "Ackermann angle AA (deg)",
-                "near-optimal (within 1 %)",
+                "optimum (pipeline objective)",
             ],
         ),
         ("mileage", vec!["MPG", "optimum (pipeline objective)"]),
+        (
+            "build",
+            vec![
+                "straight ahead",
+                "at lock, turning left",
+                "rear axle centre",
+                "arm lines, to the rear axle",
+                "front wheels' axes",
+            ],
+        ),
         (
             "sensitivity",
             vec![

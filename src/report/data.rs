@@ -148,10 +148,8 @@ pub struct PairData {
     pub optimum: (f64, f64),
     /// The current linkage, if known.
     pub current: Option<(f64, f64)>,
-    /// Near-optimal ranges.
-    pub near_r3_m: (f64, f64),
-    /// Near-optimal ranges.
-    pub near_aa_deg: (f64, f64),
+    /// Near-optimal ranges (R3 m, AA deg), when the search ran along R3.
+    pub near: Option<((f64, f64), (f64, f64))>,
     /// Figs. 6/7, 9, 10.
     pub grids: Vec<(String, Grid)>,
     /// (tie-rod error mm, MPG lost).
@@ -172,8 +170,8 @@ pub struct PairInputs<'a> {
     pub bins_m: &'a [f64],
     /// The optimum.
     pub optimum: Linkage,
-    /// Near-optimal ranges (m, deg).
-    pub near: ((f64, f64), (f64, f64)),
+    /// Near-optimal ranges (R3 m, AA deg), when the search ran along R3.
+    pub near: Option<((f64, f64), (f64, f64))>,
     /// Loss model.
     pub model: LossModel,
     /// Grid points per axis of the surfaces.
@@ -281,17 +279,18 @@ pub fn pair_data(p: &PairInputs) -> PairData {
         l.and_then(|l| mileage_loss(&ch, &l, p.weights, &energy, p.model).ok())
             .map(|m| m.mpg_lost)
     };
-    let (r3o, aao) = (p.optimum.r3_m(), p.optimum.aa_rad());
+    let (r3o, aao, layout) = (p.optimum.r3_m(), p.optimum.aa_rad(), p.optimum.layout());
     let sens_r3 = linspace(-5.0, 5.0, 41)
         .into_iter()
         .filter_map(|mm| {
-            loss(Linkage::from_tie_rod(t, r3o + mm / 1000.0, aao).ok()).map(|y| (mm, y))
+            loss(Linkage::from_tie_rod_in(layout, t, r3o + mm / 1000.0, aao).ok()).map(|y| (mm, y))
         })
         .collect();
     let sens_aa = linspace(-1.0, 1.0, 41)
         .into_iter()
         .filter_map(|d| {
-            loss(Linkage::from_tie_rod(t, r3o, aao + d.to_radians()).ok()).map(|y| (d, y))
+            loss(Linkage::from_tie_rod_in(layout, t, r3o, aao + d.to_radians()).ok())
+                .map(|y| (d, y))
         })
         .collect();
     PairData {
@@ -303,10 +302,78 @@ pub fn pair_data(p: &PairInputs) -> PairData {
         current: v
             .current_linkage
             .map(|c| (c.r3_m(), c.aa_rad().to_degrees())),
-        near_r3_m: p.near.0,
-        near_aa_deg: p.near.1,
+        near: p.near,
         grids,
         sens_r3,
         sens_aa,
+    }
+}
+
+/// One pose of the plan view: each front wheel's angle (positive to the left) and where
+/// the arm tips are, metres in the car's frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlanPose {
+    /// Left and right wheel angles, radians.
+    pub wheel_rad: [f64; 2],
+    /// Left and right arm tips.
+    pub tips_m: [[f64; 2]; 2],
+}
+
+/// The to-scale plan view of a linkage on its car: straight ahead and at lock in a left
+/// turn, with where the rear axle centre is.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlanData {
+    /// Title.
+    pub title: String,
+    /// One line of dimensions.
+    pub dimensions: String,
+    /// Track (kingpin to kingpin), metres.
+    pub track_m: f64,
+    /// Wheelbase, metres (the rear axle centre is at `(0, −WB)`).
+    pub wheelbase_m: f64,
+    /// Kingpins.
+    pub kingpins_m: [[f64; 2]; 2],
+    /// Straight ahead.
+    pub straight: PlanPose,
+    /// At lock, turning left.
+    pub lock: PlanPose,
+}
+
+/// The plan view of `linkage` on `vehicle`'s chassis.
+pub fn plan_data(title: &str, vehicle: &Vehicle, linkage: &Linkage) -> PlanData {
+    use crate::linkage::Pickups;
+    let p = Pickups::of(linkage);
+    let lock = linkage.lock_outside_rad();
+    let inside = linkage.inside_rad(lock).unwrap_or(lock);
+    let rot = |k: [f64; 2], t: [f64; 2], a: f64| {
+        let (s, c) = a.sin_cos();
+        let (x, y) = (t[0] - k[0], t[1] - k[1]);
+        [k[0] + c * x - s * y, k[1] + s * x + c * y]
+    };
+    PlanData {
+        title: title.to_string(),
+        dimensions: format!(
+            "tie rod {}: arms {:.1} mm at AA {:.2}°, tie rod {:.1} mm; lock {:.1}° outside, {:.1}° inside",
+            linkage.layout().describe(),
+            linkage.r2_m() * 1000.0,
+            linkage.aa_rad().to_degrees(),
+            linkage.r3_m() * 1000.0,
+            lock.to_degrees(),
+            inside.to_degrees()
+        ),
+        track_m: vehicle.chassis.track_m(),
+        wheelbase_m: vehicle.chassis.wheelbase_m(),
+        kingpins_m: p.kingpins_m,
+        straight: PlanPose {
+            wheel_rad: [0.0, 0.0],
+            tips_m: p.tips_m,
+        },
+        lock: PlanPose {
+            wheel_rad: [inside, lock],
+            tips_m: [
+                rot(p.kingpins_m[0], p.tips_m[0], inside),
+                rot(p.kingpins_m[1], p.tips_m[1], lock),
+            ],
+        },
     }
 }

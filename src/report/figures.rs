@@ -1,7 +1,7 @@
 //! The figures, drawn with plotters on any backend: each function draws one figure on
 //! a drawing area, so the same code makes the SVG and the PNG.
 
-use super::data::{Grid, MapData, PairData};
+use super::data::{Grid, MapData, PairData, PlanData, PlanPose};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::colors::colormaps::ViridisRGB;
@@ -453,33 +453,40 @@ where
     }
     // The near-optimal region (the optimizer's ranges) and the designs.
     // Drawn at least 1 % of each axis wide, to be seen.
-    let (r, a) = (d.near_r3_m, d.near_aa_deg);
-    let (mr, ma) = (0.005 * (x1 - x0), 0.005 * (y1 - y0));
-    c.draw_series(std::iter::once(Rectangle::new(
-        [
-            (
-                r.0.min(0.5 * (r.0 + r.1) - mr),
-                a.0.min(0.5 * (a.0 + a.1) - ma),
-            ),
-            (
-                r.1.max(0.5 * (r.0 + r.1) + mr),
-                a.1.max(0.5 * (a.0 + a.1) + ma),
-            ),
-        ],
-        RED.stroke_width(2),
-    )))?
-    .label("near-optimal (within 1 %)")
-    .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 15, y + 5)], RED.stroke_width(2)));
-    c.draw_series(std::iter::once(Cross::new(
-        (d.optimum.0, d.optimum.1),
-        8,
-        RED.stroke_width(3),
-    )))?
-    .label(format!(
-        "optimum (pipeline objective): R3 {:.3} m, AA {:.2}°",
-        d.optimum.0, d.optimum.1
-    ))
-    .legend(|(x, y)| Cross::new((x + 8, y), 6, RED.stroke_width(3)));
+    if let Some((r, a)) = d.near {
+        let (mr, ma) = (0.005 * (x1 - x0), 0.005 * (y1 - y0));
+        c.draw_series(std::iter::once(Rectangle::new(
+            [
+                (
+                    r.0.min(0.5 * (r.0 + r.1) - mr),
+                    a.0.min(0.5 * (a.0 + a.1) - ma),
+                ),
+                (
+                    r.1.max(0.5 * (r.0 + r.1) + mr),
+                    a.1.max(0.5 * (a.0 + a.1) + ma),
+                ),
+            ],
+            RED.stroke_width(2),
+        )))?
+        .label("near-optimal (within 1 %)")
+        .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 15, y + 5)], RED.stroke_width(2)));
+    }
+    // A tie rod ahead of the axle (R3 > T) lies off this map of the paper's layout:
+    // the legend still names it.
+    let on_map = (x0..=x1).contains(&d.optimum.0) && (y0..=y1).contains(&d.optimum.1);
+    let marks = on_map.then(|| Cross::new((d.optimum.0, d.optimum.1), 8, RED.stroke_width(3)));
+    c.draw_series(marks)?
+        .label(format!(
+            "optimum (pipeline objective): R3 {:.3} m, AA {:.2}°{}",
+            d.optimum.0,
+            d.optimum.1,
+            if on_map {
+                ""
+            } else {
+                " (tie rod ahead, off this map)"
+            }
+        ))
+        .legend(|(x, y)| Cross::new((x + 8, y), 6, RED.stroke_width(3)));
     if let Some(cur) = d.current {
         c.draw_series(std::iter::once(TriangleMarker::new(
             cur,
@@ -599,5 +606,176 @@ where
         c.draw_series(LineSeries::new(pts.iter().copied(), BLUE.stroke_width(2)))?;
         c.draw_series(pts.iter().map(|&p| Circle::new(p, 3, BLUE.filled())))?;
     }
+    Ok(())
+}
+
+/// Equal-scale ranges around `(x0..x1, y0..y1)` for a plot of `w × h` pixels.
+fn equal_scale(
+    (mut x0, mut x1, mut y0, mut y1): (f64, f64, f64, f64),
+    (w, h): (u32, u32),
+) -> (f64, f64, f64, f64) {
+    let (dx, dy) = (x1 - x0, y1 - y0);
+    let aspect = w as f64 / h as f64;
+    if dx / dy < aspect {
+        let pad = 0.5 * (dy * aspect - dx);
+        (x0, x1) = (x0 - pad, x1 + pad);
+    } else {
+        let pad = 0.5 * (dx / aspect - dy);
+        (y0, y1) = (y0 - pad, y1 + pad);
+    }
+    (x0, x1, y0, y1)
+}
+
+/// The build drawing, to scale in plan view: straight ahead (left), with each arm's
+/// line drawn on to the rear axle; at lock in a left turn (right), with each wheel's
+/// axis drawn to where it meets the rear axle line, beside the rear axle centre.
+pub fn plan_view<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &PlanData) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let root = root.titled(&d.title, (FONT, TITLE))?;
+    let (top, body) = root.split_vertically(34);
+    top.draw(&Text::new(
+        d.dimensions.clone(),
+        (12, 6),
+        (FONT, TICK).into_font().color(&BLACK),
+    ))?;
+    let (left, right) = body.split_horizontally(body.dim_in_pixel().0 / 2);
+    let t = d.track_m;
+    let wb = d.wheelbase_m;
+    let wheel_m = 0.40; // a wheel's drawn length (a 16-inch tire is about 0.45 m)
+    for (area, pose, title, lock) in [
+        (&left, &d.straight, "straight ahead", false),
+        (&right, &d.lock, "at lock, turning left", true),
+    ] {
+        let (w, h) = area.dim_in_pixel();
+        let lo_x = if lock {
+            // The turn centre lies on the rear axle line, inside the turn.
+            let r = wb / pose.wheel_rad[0].tan().max(1e-3) - t / 2.0;
+            (-r - 0.2).max(-4.0 * wb)
+        } else {
+            -t / 2.0 - 0.35
+        };
+        let ext = equal_scale((lo_x, t / 2.0 + 0.35, -wb - 0.35, 0.35), (w - 70, h - 70));
+        let mut c = ChartBuilder::on(area)
+            .caption(title, (FONT, LABEL))
+            .margin(10)
+            .x_label_area_size(30)
+            .y_label_area_size(40)
+            .build_cartesian_2d(ext.0..ext.1, ext.2..ext.3)?;
+        c.configure_mesh()
+            .disable_mesh()
+            .x_desc("x (m)")
+            .y_desc("y (m)")
+            .label_style((FONT, TICK))
+            .x_label_formatter(&|v| format!("{v:.1}"))
+            .y_label_formatter(&|v| format!("{v:.1}"))
+            .draw()?;
+        let grey = RGBColor(120, 120, 120);
+        // Frame: the front axle (kingpin to kingpin), the spine, the rear axle and wheel.
+        c.draw_series([
+            PathElement::new(vec![(-t / 2.0, 0.0), (t / 2.0, 0.0)], grey.stroke_width(2)),
+            PathElement::new(vec![(0.0, 0.0), (0.0, -wb)], grey.stroke_width(1)),
+        ])?;
+        c.draw_series(std::iter::once(Circle::new((0.0, -wb), 5, BLACK.filled())))?
+            .label("rear axle centre")
+            .legend(|(x, y)| Circle::new((x + 7, y), 4, BLACK.filled()));
+        c.draw_series(std::iter::once(PathElement::new(
+            vec![(0.0, -wb - wheel_m / 2.0), (0.0, -wb + wheel_m / 2.0)],
+            BLACK.stroke_width(6),
+        )))?;
+        draw_pose(&mut c, d, pose, wheel_m)?;
+        let blue = RGBColor(30, 90, 200);
+        if lock {
+            // Each front wheel's axis, to the rear axle line: where the two meet the
+            // rear axle centre's line is where a perfect Ackermann geometry turns.
+            let mut first = true;
+            for (k, a) in d.kingpins_m.iter().zip(pose.wheel_rad) {
+                // The axis is perpendicular to the wheel: direction (−cos a, −sin a).
+                let s = (k[1] + wb) / a.sin().max(1e-9);
+                let end = (k[0] - s * a.cos(), -wb);
+                let s = c.draw_series(std::iter::once(PathElement::new(
+                    vec![(k[0], k[1]), end],
+                    blue.stroke_width(1),
+                )))?;
+                if first {
+                    s.label("front wheels' axes").legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 15, y)], blue.stroke_width(1))
+                    });
+                    first = false;
+                }
+            }
+            c.draw_series(std::iter::once(PathElement::new(
+                vec![(ext.0, -wb), (0.0, -wb)],
+                grey.stroke_width(1),
+            )))?;
+        } else {
+            // Each arm's line on to the rear axle: through its centre is the rule of thumb.
+            let mut first = true;
+            for (k, tip) in d.kingpins_m.iter().zip(pose.tips_m) {
+                let (dx, dy) = (tip[0] - k[0], tip[1] - k[1]);
+                let s = (-wb - k[1]) / dy;
+                let end = (k[0] + s * dx, -wb);
+                let s = c.draw_series(DashedLineSeries::new(
+                    vec![(k[0], k[1]), end],
+                    6,
+                    4,
+                    blue.stroke_width(1),
+                ))?;
+                if first {
+                    s.label("arm lines, to the rear axle")
+                        .legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 15, y)], blue.stroke_width(1))
+                        });
+                    first = false;
+                }
+            }
+        }
+        legend(&mut c, SeriesLabelPosition::LowerRight, 0.9)?;
+    }
+    Ok(())
+}
+
+/// The front wheels, arms and tie rod of one pose.
+fn draw_pose<DB: DrawingBackend, CT: CoordTranslate<From = (f64, f64)>>(
+    c: &mut ChartContext<'_, DB, CT>,
+    d: &PlanData,
+    pose: &PlanPose,
+    wheel_m: f64,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let red = RGBColor(200, 40, 40);
+    for (k, a) in d.kingpins_m.iter().zip(pose.wheel_rad) {
+        let (s, co) = a.sin_cos();
+        let h = wheel_m / 2.0;
+        // The wheel points along (−sin a, cos a).
+        c.draw_series(std::iter::once(PathElement::new(
+            vec![(k[0] + h * s, k[1] - h * co), (k[0] - h * s, k[1] + h * co)],
+            BLACK.stroke_width(6),
+        )))?;
+    }
+    for (k, tip) in d.kingpins_m.iter().zip(pose.tips_m) {
+        c.draw_series(std::iter::once(PathElement::new(
+            vec![(k[0], k[1]), (tip[0], tip[1])],
+            red.stroke_width(3),
+        )))?;
+        c.draw_series(std::iter::once(Circle::new(
+            (tip[0], tip[1]),
+            3,
+            red.filled(),
+        )))?;
+    }
+    c.draw_series(std::iter::once(PathElement::new(
+        vec![
+            (pose.tips_m[0][0], pose.tips_m[0][1]),
+            (pose.tips_m[1][0], pose.tips_m[1][1]),
+        ],
+        red.stroke_width(2),
+    )))?
+    .label("arms and tie rod")
+    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 15, y)], red.stroke_width(3)));
     Ok(())
 }

@@ -10,9 +10,10 @@ pub mod figures;
 
 use crate::course::Course;
 use crate::fit::{FittedCourse, SegmentKind};
+use crate::linkage::Layout;
 use crate::pipeline::run::SummaryRow;
 use crate::pipeline::write_atomic;
-use data::{map_data, pair_data, PairInputs};
+use data::{map_data, pair_data, plan_data, PairInputs};
 use figures::DrawResult;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -106,6 +107,8 @@ pub struct ReportPair<'a> {
     pub course: &'a Course,
     /// Its fit.
     pub fitted: &'a FittedCourse,
+    /// Its summary row (the recommended design, its build sheet).
+    pub row: &'a SummaryRow,
 }
 
 fn slug(s: &str) -> String {
@@ -156,6 +159,16 @@ pub fn write_report(
             figs.push((format!("{stem}-{name}"), caption.to_string()));
             format!("{stem}-{name}")
         };
+        let plan = plan_data(
+            &format!(
+                "{} × {} — build drawing (to scale)",
+                p.inputs.venue, p.inputs.vehicle.name
+            ),
+            p.inputs.vehicle,
+            &p.inputs.optimum,
+        );
+        let s = add("build", "The recommended linkage to scale, seen from above (x to the right, y forward, origin at the front axle centre): straight ahead with each arm's line drawn on to the rear axle (through its centre is the rule of thumb), and at lock in a left turn with each front wheel's axis drawn to the rear axle line.");
+        figure!(dir, &s, &mut out, |root| figures::plan_view(root, &plan))?;
         let s = add("map", "The course: traced vertices, fitted straights (grey) and arcs coloured by radius, each labelled with its radius and length.");
         figure!(dir, &s, &mut out, |root| figures::map(root, &map))?;
         let s = add(
@@ -192,17 +205,18 @@ pub fn write_report(
         sections.push_str(&section(p, &figs));
     }
     write_file(dir, "summary.csv", summary_csv(rows)?.as_bytes(), &mut out)?;
-    let html = index_html(pipeline, rows, &sections);
+    let html = index_html(pipeline, rows, &format!("{}{sections}", build_sheets(rows)));
     write_file(dir, "index.html", html.as_bytes(), &mut out)?;
     Ok(out)
 }
 
 fn section(p: &ReportPair, figs: &[(String, String)]) -> String {
     let mut s = format!(
-        "<h2>{} × {}</h2>\n<h3>Turns</h3>\n<table>\n<tr><th>#</th><th>kind</th><th>direction</th>\
+        "<h2>{} × {}</h2>\n{}<h3>Turns</h3>\n<table>\n<tr><th>#</th><th>kind</th><th>direction</th>\
          <th>radius_m</th><th>radius_se_m</th><th>length_m</th><th>turn_deg</th><th>start_m</th></tr>\n",
         esc(p.inputs.venue),
-        esc(&p.inputs.vehicle.name)
+        esc(&p.inputs.vehicle.name),
+        sheet_html(p.row),
     );
     for seg in &p.fitted.segments {
         let kind = match seg.kind {
@@ -235,6 +249,160 @@ fn section(p: &ReportPair, figs: &[(String, String)]) -> String {
     s
 }
 
+/// "What to build": one line per venue × vehicle (and season) at the top of the page.
+fn build_sheets(rows: &[SummaryRow]) -> String {
+    let mut t = String::from(
+        "<h2>What to build</h2>\n<p>The recommended design for each venue (and the season), \
+         with the least <em>expected</em> loss over the vehicle's build tolerances where it gives \
+         them. Pickup coordinates are in each venue's build sheet below.</p>\n<table>\n\
+         <tr><th>venue</th><th>vehicle</th><th>tie rod</th><th>arm (mm)</th><th>AA (°)</th>\
+         <th>tie rod (mm)</th><th>MPG lost, built exactly</th><th>expected</th><th>90th pct.</th>\
+         <th>on a bound</th></tr>\n",
+    );
+    for r in rows {
+        t.push_str(&format!(
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{:.2}</td><td>{:.2}</td><td>{:.2}</td>\
+             <td>{:.3}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
+            esc(&r.venue),
+            esc(&r.vehicle),
+            esc(&r.detail.layout),
+            r.r2_m * 1000.0,
+            r.aa_deg,
+            r.r3_m * 1000.0,
+            r.mpg_lost,
+            r.detail
+                .expected_mpg_lost
+                .map_or("–".into(), |v| format!("{v:.3}")),
+            r.detail
+                .p90_mpg_lost
+                .map_or("–".into(), |v| format!("{v:.3}")),
+            if r.detail.at_bound.is_empty() {
+                "none".to_string()
+            } else {
+                esc(&r.detail.at_bound.join(", "))
+            },
+        ));
+    }
+    t.push_str("</table>\n");
+    for r in rows.iter().filter(|r| !r.detail.season_venues.is_empty()) {
+        t.push_str(&format!(
+            "<h3>Season design for {} on each venue</h3>\n<table>\n<tr><th>venue</th>\
+             <th>event weight</th><th>season design MPG lost</th><th>expected</th>\
+             <th>venue's own design</th><th>expected</th></tr>\n",
+            esc(&r.vehicle)
+        ));
+        for v in &r.detail.season_venues {
+            let o = |x: Option<f64>| x.map_or("–".into(), |x| format!("{x:.3}"));
+            t.push_str(&format!(
+                "<tr><td>{}</td><td>{}</td><td>{:.3}</td><td>{:.3}</td><td>{}</td><td>{}</td></tr>\n",
+                esc(&v.venue),
+                v.event_weight,
+                v.mpg_lost,
+                v.expected_mpg_lost,
+                o(v.own_mpg_lost),
+                o(v.own_expected_mpg_lost)
+            ));
+        }
+        t.push_str("</table>\n");
+    }
+    t
+}
+
+/// A venue's build sheet: pickups, lengths, lock, bounds, tolerances, the rule of thumb
+/// and the valley.
+fn sheet_html(r: &SummaryRow) -> String {
+    let Some(b) = &r.detail.build_sheet else {
+        return String::new();
+    };
+    let mut s = format!(
+        "<h3>Build sheet</h3>\n<p>Tie rod <b>{}</b>. Coordinates in mm, origin at the \
+         front axle centre, x to the right, y forward.</p>\n<table>\n\
+         <tr><th>point</th><th>x (mm)</th><th>y (mm)</th></tr>\n",
+        esc(Layout::from_name(&b.layout).map_or(b.layout.as_str(), |l| l.describe()))
+    );
+    for (name, p) in [
+        ("left kingpin axis", b.kingpin_left_mm),
+        ("right kingpin axis", b.kingpin_right_mm),
+        ("left arm tip", b.arm_tip_left_mm),
+        ("right arm tip", b.arm_tip_right_mm),
+    ] {
+        s.push_str(&format!(
+            "<tr><td>{name}</td><td>{:.2}</td><td>{:.2}</td></tr>\n",
+            p[0], p[1]
+        ));
+    }
+    s.push_str("</table>\n<ul>\n");
+    s.push_str(&format!(
+        "<li>Arms {:.2} mm (kingpin axis to tie-rod ball joint), AA {:.2}°, tie rod {:.2} mm between ball-joint centres.</li>\n",
+        b.arm_mm, b.aa_deg, b.tie_rod_mm
+    ));
+    s.push_str(&format!(
+        "<li>Lock: {:.2}° outside, {:.2}° inside; turning radius {:.2} m to the outer front wheel{}.</li>\n",
+        b.lock_outside_deg,
+        b.lock_inside_deg,
+        b.turning_radius_m,
+        b.required_turning_radius_m
+            .map_or(String::new(), |m| format!(" (the rules allow at most {m} m)"))
+    ));
+    if !r.detail.at_bound.is_empty() {
+        s.push_str(&format!(
+            "<li><b>On a bound</b>: {} — the design would move past it if it could.</li>\n",
+            esc(&r.detail.at_bound.join(", "))
+        ));
+    }
+    if let (Some(e), Some(p)) = (r.detail.expected_mpg_lost, r.detail.p90_mpg_lost) {
+        s.push_str(&format!(
+            "<li>Built exactly it loses {:.3} MPG; built to the vehicle's tolerances, {:.3} MPG \
+             expected and {:.3} MPG at the 90th percentile.</li>\n",
+            r.mpg_lost, e, p
+        ));
+    }
+    if let Some(n) = &r.detail.nominal_optimum {
+        s.push_str(&format!(
+            "<li>The best design built exactly (tie rod {}, arms {:.1} mm, AA {:.2}°) loses {:.3} MPG \
+             exactly, {:.3} MPG expected.</li>\n",
+            esc(&n.layout), n.r2_m * 1000.0, n.aa_deg, n.mpg_lost, n.expected_mpg_lost
+        ));
+    }
+    if let Some(t) = &b.tolerances {
+        s.push_str(&format!(
+            "<li>To keep the expected loss within {}% of the exact build's: hold the arm-tip holes to \
+             ±{:.3} mm and the kingpin axes to ±{:.3} mm (two standard deviations), which holds each \
+             arm's angle to ±{:.3}°.</li>\n",
+            t.within_pct, t.arm_tip_mm, t.kingpin_mm, t.aa_deg
+        ));
+    }
+    if let Some(a) = &r.detail.alignment {
+        s.push_str(&format!(
+            "<li>Toe left at alignment costs {:.1} MPG under the paper's Eq. 17 and {:.3} MPG under \
+             the induced-drag model, whatever the design.</li>\n",
+            a.paper_mpg_lost, a.induced_mpg_lost
+        ));
+    }
+    if let Some(t) = &b.rule_of_thumb {
+        s.push_str(&format!(
+            "<li>The rule of thumb at this arm length (arms at the rear axle centre, AA {:.2}°) loses \
+             {:.3} MPG ({:.3} expected).</li>\n",
+            t.aa_deg, t.mpg_lost, t.expected_mpg_lost
+        ));
+    }
+    s.push_str("</ul>\n");
+    if !b.valley.is_empty() {
+        s.push_str(
+            "<p>If the arms must change: the best AA at each arm length.</p>\n<table>\n\
+             <tr><th>arm (mm)</th><th>AA (°)</th><th>MPG lost, exactly</th><th>expected</th></tr>\n",
+        );
+        for v in &b.valley {
+            s.push_str(&format!(
+                "<tr><td>{:.0}</td><td>{:.2}</td><td>{:.3}</td><td>{:.3}</td></tr>\n",
+                v.arm_mm, v.aa_deg, v.mpg_lost, v.expected_mpg_lost
+            ));
+        }
+        s.push_str("</table>\n");
+    }
+    s
+}
+
 /// The summary as CSV, for a spreadsheet (units in the column names).
 fn summary_csv(rows: &[SummaryRow]) -> Result<String, String> {
     let mut w = csv::Writer::from_writer(Vec::new());
@@ -252,12 +420,25 @@ fn summary_csv(rows: &[SummaryRow]) -> Result<String, String> {
         "mpg_lost_lo",
         "mpg_lost_hi",
         "current_mpg_lost",
-        "near_r3_lo_m",
-        "near_r3_hi_m",
+        "near_axis",
+        "near_lo_m",
+        "near_hi_m",
         "near_aa_lo_deg",
         "near_aa_hi_deg",
         "mpg_per_mm_r3",
         "mpg_per_deg_aa",
+        "layout",
+        "expected_mpg_lost",
+        "p90_mpg_lost",
+        "at_bound",
+        "nominal_layout",
+        "nominal_r3_m",
+        "nominal_aa_deg",
+        "nominal_r2_m",
+        "nominal_mpg_lost",
+        "nominal_expected_mpg_lost",
+        "toe_paper_mpg_lost",
+        "toe_induced_mpg_lost",
     ])
     .map_err(|e| e.to_string())?;
     for r in rows {
@@ -274,12 +455,32 @@ fn summary_csv(rows: &[SummaryRow]) -> Result<String, String> {
             opt(r.mpg_lost_interval.map(|i| i.0)),
             opt(r.mpg_lost_interval.map(|i| i.1)),
             opt(r.current_mpg_lost),
-            r.near_r3_m.0.to_string(),
-            r.near_r3_m.1.to_string(),
+            r.near_axis.clone(),
+            r.near_x_m.0.to_string(),
+            r.near_x_m.1.to_string(),
             r.near_aa_deg.0.to_string(),
             r.near_aa_deg.1.to_string(),
             opt(r.mpg_per_mm_r3),
             opt(r.mpg_per_deg_aa),
+            r.detail.layout.clone(),
+            opt(r.detail.expected_mpg_lost),
+            opt(r.detail.p90_mpg_lost),
+            r.detail.at_bound.join(";"),
+            r.detail
+                .nominal_optimum
+                .as_ref()
+                .map_or(String::new(), |n| n.layout.clone()),
+            opt(r.detail.nominal_optimum.as_ref().map(|n| n.r3_m)),
+            opt(r.detail.nominal_optimum.as_ref().map(|n| n.aa_deg)),
+            opt(r.detail.nominal_optimum.as_ref().map(|n| n.r2_m)),
+            opt(r.detail.nominal_optimum.as_ref().map(|n| n.mpg_lost)),
+            opt(r
+                .detail
+                .nominal_optimum
+                .as_ref()
+                .map(|n| n.expected_mpg_lost)),
+            opt(r.detail.alignment.as_ref().map(|a| a.paper_mpg_lost)),
+            opt(r.detail.alignment.as_ref().map(|a| a.induced_mpg_lost)),
         ])
         .map_err(|e| e.to_string())?;
     }
@@ -305,8 +506,8 @@ fn index_html(pipeline: &str, rows: &[SummaryRow], sections: &str) -> String {
             r.mpg_lost_interval
                 .map_or("–".into(), |i| format!("{:.2}–{:.2}", i.0, i.1)),
             r.current_mpg_lost.map_or("–".into(), |v| format!("{v:.3}")),
-            r.near_r3_m.0,
-            r.near_r3_m.1,
+            r.near_x_m.0,
+            r.near_x_m.1,
             r.near_aa_deg.0,
             r.near_aa_deg.1,
         ));
