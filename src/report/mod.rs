@@ -364,12 +364,43 @@ fn sheet_html(r: &SummaryRow) -> String {
             esc(&n.layout), n.r2_m * 1000.0, n.aa_deg, n.mpg_lost, n.expected_mpg_lost
         ));
     }
+    if r.detail.layouts.len() > 1 {
+        let each: Vec<String> = r
+            .detail
+            .layouts
+            .iter()
+            .map(|l| {
+                format!(
+                    "{}: arms {:.1} mm, AA {:.2}°, {:.3} MPG expected",
+                    esc(&l.layout),
+                    l.r2_m * 1000.0,
+                    l.aa_deg,
+                    l.expected_mpg_lost
+                )
+            })
+            .collect();
+        s.push_str(&format!(
+            "<li>The best of each layout: {}.</li>\n",
+            each.join("; ")
+        ));
+    }
     if let Some(t) = &b.tolerances {
+        // How far the vehicle's own tolerances are from that: the build errors' share.
+        let ratio = r
+            .detail
+            .expected_mpg_lost
+            .filter(|_| r.mpg_lost > 0.0)
+            .map_or(String::new(), |e| {
+                format!(
+                    " At the vehicle's own tolerances the expected loss is {:.1} times the exact build's.",
+                    e / r.mpg_lost
+                )
+            });
         s.push_str(&format!(
             "<li>To keep the expected loss within {}% of the exact build's: hold the arm-tip holes to \
              ±{:.3} mm and the kingpin axes to ±{:.3} mm (two standard deviations), which holds each \
-             arm's angle to ±{:.3}°.</li>\n",
-            t.within_pct, t.arm_tip_mm, t.kingpin_mm, t.aa_deg
+             arm's angle to ±{:.3}°.{}</li>\n",
+            t.within_pct, t.arm_tip_mm, t.kingpin_mm, t.aa_deg, ratio
         ));
     }
     if let Some(a) = &r.detail.alignment {
