@@ -669,3 +669,91 @@ fn logged_traces_hold_their_measured_floor() {
     assert!(a.phantoms <= 1, "{a:?}");
     assert!(a.mileage_err_median <= 0.08, "{a:?}");
 }
+
+/// The audit's rows and summary agree, and no check fails on more layouts than it did
+/// at fit v57 (the floors; issue 35 asks for at most 4 of 400 failing anything).
+fn audit_within(file: &str, features: usize, floors: [u64; 5]) {
+    let v = json(&["fit-audit", file]);
+    let rows = v["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), features);
+    assert_eq!(v["features"].as_u64().unwrap() as usize, features);
+    let failing = rows
+        .iter()
+        .filter(|r| {
+            !r["error"].is_null()
+                || r["failures"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .any(|n| n.as_u64() > Some(0))
+        })
+        .count();
+    assert_eq!(v["failing"].as_u64().unwrap() as usize, failing);
+    let names = [
+        "gap",
+        "vertex_off_course",
+        "straight_turns",
+        "curve_turns",
+        "lap_turn",
+    ];
+    for (i, (c, floor)) in v["by_check"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(floors)
+        .enumerate()
+    {
+        assert_eq!(c["check"], names[i]);
+        let n = c["features"].as_u64().unwrap();
+        let counted = rows
+            .iter()
+            .filter(|r| r["failures"][i].as_u64() > Some(0))
+            .count() as u64;
+        assert_eq!(n, counted, "{}", names[i]);
+        assert!(
+            n <= floor,
+            "{file}: {} fails on {n} layouts, more than {floor}",
+            names[i]
+        );
+    }
+    for r in rows {
+        let total: u64 = r["failures"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|n| n.as_u64().unwrap())
+            .sum();
+        assert_eq!(r["messages"].as_array().unwrap().len() as u64, total, "{r}");
+    }
+}
+
+#[test]
+fn the_fit_audit_of_400_real_layouts_and_the_f1_set_holds_its_floor() {
+    audit_within(
+        "tests/fixtures/real-layouts/layouts.geojson",
+        400,
+        [379, 78, 68, 6, 84],
+    );
+    audit_within(
+        "tests/fixtures/f1-circuits/f1-circuits.geojson",
+        40,
+        [40, 24, 9, 0, 0],
+    );
+}
+
+#[test]
+fn fit_reports_each_failed_check_as_a_warning_and_in_its_output() {
+    let out = run(&["fit", "monaco", "--format", "json"]);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let warned: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.contains(": fit check: "))
+        .collect();
+    let listed = v["fit_checks"].as_array().unwrap();
+    assert_eq!(warned.len(), listed.len(), "{stderr}");
+    for (w, l) in warned.iter().zip(listed) {
+        assert!(w.ends_with(l.as_str().unwrap()), "{w} / {l}");
+    }
+}

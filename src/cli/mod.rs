@@ -2,6 +2,7 @@
 //! and prints an output record. Degrees and units at the edges, radians inside.
 
 pub mod accuracy;
+pub mod audit;
 mod format;
 mod output;
 mod pipelines;
@@ -9,7 +10,7 @@ mod pipelines;
 use ackertrack::course::TraceFormat;
 use ackertrack::design;
 use ackertrack::design::{assess, price, recommend, DesignQuery};
-use ackertrack::fit::{fit, FitOptions, FittedCourse};
+use ackertrack::fit::{checks, fit, FitOptions, FittedCourse};
 use ackertrack::linkage::{
     area_total, linspace, radius_for_outside_m, surface, valley_fit, Layout, Linkage, Objective,
     Precision, Sweep,
@@ -108,6 +109,8 @@ enum Command {
     Venue(VenueCommand),
     /// Accuracy of the fitter on synthetic traced courses with known geometry.
     FitAccuracy(AccuracyArgs),
+    /// Fit every line of a trace file and run the fit's self-checks on each.
+    FitAudit(AuditArgs),
     /// Run pipelines (the main job): every stage through the cache, then the summary.
     Run(RunArgs),
     /// Inspect, verify or clean the stage cache.
@@ -279,6 +282,17 @@ struct AccuracyArgs {
     /// The fit's `threshold_sigmas` (as a pipeline's `[fit]` sets it).
     #[arg(long, default_value_t = FitOptions::default().threshold_sigmas)]
     threshold_sigmas: f64,
+}
+
+#[derive(Args, Debug)]
+struct AuditArgs {
+    /// A trace file of many lines (a GeoJSON FeatureCollection, a KML of placemarks, ...).
+    file: PathBuf,
+    /// Trace format (default: by the file's extension).
+    #[arg(long, value_enum)]
+    input_format: Option<InputFormat>,
+    #[command(flatten)]
+    fit: FitOpts,
 }
 
 #[derive(Args, Debug)]
@@ -496,6 +510,18 @@ pub fn run(cli: Cli) -> Result<()> {
             }
             text
         }
+        Command::FitAudit(a) => render(
+            &audit::run(
+                &a.file,
+                a.input_format.map(Into::into),
+                FitOptions {
+                    // The checks need the fit's segments only, not their refits.
+                    bootstrap_replicates: 0,
+                    ..a.fit.options()?
+                },
+            )?,
+            cli.format,
+        )?,
         Command::FitAccuracy(a) => render(
             &super::cli::accuracy::run(
                 a.courses,
@@ -912,13 +938,22 @@ fn course_weights(
     Ok((loaded, w, f))
 }
 
-fn fit_out(loaded: &LoadedCourse, f: &FittedCourse) -> FitOut {
+/// The fit's result, its failed self-checks printed as warnings.
+fn fit_out(loaded: &LoadedCourse, f: &FittedCourse, noise_m: f64) -> FitOut {
+    let fit_checks: Vec<String> = checks::check(&loaded.course, f, noise_m)
+        .into_iter()
+        .map(|c| c.message)
+        .collect();
+    for c in &fit_checks {
+        eprintln!("warning: {}: fit check: {c}", loaded.trace_path.display());
+    }
     FitOut {
         course: loaded.label.clone(),
         length_m: f.length_m,
         closed: f.closed,
         noise_m: f.noise_m,
         warnings: loaded.course.warnings.clone(),
+        fit_checks,
         segments: f.segments.iter().map(SegmentOut::from).collect(),
     }
 }
@@ -939,12 +974,16 @@ fn write_text(path: &std::path::Path, text: &str) -> Result<()> {
 
 fn fit_cmd(cli: &Cli, a: &FitArgs) -> Result<FitOut> {
     let (loaded, f) = fitted(cli, &a.course, &a.trace, &a.fit)?;
+    let noise_m = a.fit.noise_m;
     if let Some(out) = &a.out {
         match lower_extension(out).as_str() {
             "parquet" => write_segments_parquet(out, &f)?,
             "geojson" | "json" => write_fit_geojson(out, &loaded.course, &f)?,
             "csv" => {
-                write_text(out, &format::render(&fit_out(&loaded, &f), Format::Csv)?)?;
+                write_text(
+                    out,
+                    &format::render(&fit_out(&loaded, &f, noise_m), Format::Csv)?,
+                )?;
             }
             _ => bail!(
                 "{}: --out must end in .parquet, .csv or .geojson",
@@ -952,7 +991,7 @@ fn fit_cmd(cli: &Cli, a: &FitArgs) -> Result<FitOut> {
             ),
         }
     }
-    Ok(fit_out(&loaded, &f))
+    Ok(fit_out(&loaded, &f, noise_m))
 }
 
 fn weights_cmd(cli: &Cli, a: &WeightsArgs) -> Result<WeightsOut> {
@@ -1069,5 +1108,5 @@ fn venue_add(cli: &Cli, a: &VenueAddArgs) -> Result<FitOut> {
     };
     warn_course(&loaded);
     let f = fit(&loaded.course, &opts);
-    Ok(fit_out(&loaded, &f))
+    Ok(fit_out(&loaded, &f, opts.noise_m))
 }

@@ -501,6 +501,8 @@ pub struct FitOut {
     pub closed: bool,
     pub noise_m: f64,
     pub warnings: Vec<String>,
+    /// The fit's failed self-checks, a line each.
+    pub fit_checks: Vec<String>,
     pub segments: Vec<SegmentOut>,
 }
 
@@ -513,6 +515,7 @@ impl Render for FitOut {
             ("closed", self.closed.to_string()),
             ("arcs", arcs.to_string()),
             ("fit_noise_m", format!("{:.3}", self.noise_m)),
+            ("fit_checks_failed", self.fit_checks.len().to_string()),
         ]
     }
     fn rows(&self) -> (Vec<&'static str>, Vec<Vec<String>>) {

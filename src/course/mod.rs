@@ -164,6 +164,25 @@ pub fn ingest(
     build(name, &lonlat)
 }
 
+/// One line of a corpus: its name, and the course it makes or why it cannot.
+pub type CorpusEntry = (String, Result<Course, CourseError>);
+
+/// Every line of a trace file as a course of its own (a corpus to audit), each named by
+/// the last name it answers to (a GeoJSON feature's `id`, else its name, else `#index`).
+pub fn every_course(bytes: &[u8], format: TraceFormat) -> Result<Vec<CorpusEntry>, CourseError> {
+    Ok(read_lines(bytes, format)?
+        .into_iter()
+        .enumerate()
+        .filter(|(_, l)| !l.points.is_empty())
+        .map(|(i, l)| {
+            let id = l.aliases.last().cloned().unwrap_or_else(|| label(i, &l));
+            let name = label(i, &l);
+            let course = check_coordinates(&name, &l.points).and_then(|()| build(name, &l.points));
+            (id, course)
+        })
+        .collect())
+}
+
 fn label(i: usize, l: &TraceLine) -> String {
     l.name.clone().unwrap_or_else(|| format!("#{i}"))
 }

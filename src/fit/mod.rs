@@ -108,6 +108,7 @@
 //! Hairpins (≥ 170°, near-parallel lines) are not given transitions.
 
 pub mod bootstrap;
+pub mod checks;
 pub mod circle;
 pub mod sbend;
 pub mod transition;

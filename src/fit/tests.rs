@@ -21,7 +21,7 @@ fn arc_nearest<'a>(c: &Course, f: &'a FittedCourse, q: [f64; 2]) -> Option<(&'a 
         .min_by(|a, b| a.1.total_cmp(&b.1))
 }
 
-fn course(points: Vec<[f64; 2]>, closed: bool) -> Course {
+pub(crate) fn course(points: Vec<[f64; 2]>, closed: bool) -> Course {
     let length_m = crate::course::polyline_length(&points, closed);
     Course {
         name: "test".into(),

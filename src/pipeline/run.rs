@@ -32,7 +32,7 @@ use crate::design::{
     assess, common_sweep, recommend, Assessment, Bound, DesignQuery, DesignRow, ObjectiveKind,
     Recommendation,
 };
-use crate::fit::fit;
+use crate::fit::{checks, fit};
 use crate::linkage::{Axis, Layout, Linkage, NearOptimal, Optimum, Precision};
 use crate::vehicle::Vehicle;
 use crate::weights::Weights;
@@ -494,8 +494,14 @@ pub fn execute(ctx: &Context, plan: &Plan) -> Result<RunReport, RunError> {
         })
     };
     let fit_from = |vi: usize, course: &Table| -> Result<Table, RunError> {
-        let course = course_from(course).map_err(bad_entry("ingest", &plan.venues[vi].name))?;
-        Ok(fitted_table(&fit(&course, &p.fit)))
+        let v = &plan.venues[vi];
+        let course = course_from(course).map_err(bad_entry("ingest", &v.name))?;
+        let fitted = fit(&course, &p.fit);
+        // One line per check (`fit` lists every failure).
+        for line in checks::summarise(&checks::check(&course, &fitted, p.fit.noise_m)) {
+            (ctx.warn)(format!("warning: {}: {line}", v.trace_path.display()));
+        }
+        Ok(fitted_table(&fitted))
     };
     let weights_from_fit = |vi: usize, fitted: &Table| -> Result<Table, RunError> {
         let v = &plan.venues[vi];
@@ -630,6 +636,10 @@ pub fn execute(ctx: &Context, plan: &Plan) -> Result<RunReport, RunError> {
                         .map(|((vi, ci, _, _), row)| {
                             let v = &plan.vehicles[*ci].vehicle;
                             let (course, fitted, weights) = &venues[*vi];
+                            let fit_checks = checks::check(course, fitted, p.fit.noise_m)
+                                .into_iter()
+                                .map(|c| c.message)
+                                .collect();
                             let optimum = row
                                 .linkage(v.chassis.track_m())
                                 .map_err(|e| RunError(format!("summary of {}: {e}", p.name)))?;
@@ -648,6 +658,7 @@ pub fn execute(ctx: &Context, plan: &Plan) -> Result<RunReport, RunError> {
                                 course,
                                 fitted,
                                 row,
+                                fit_checks,
                             })
                         })
                         .collect::<Result<_, RunError>>()?;

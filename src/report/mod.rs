@@ -109,6 +109,8 @@ pub struct ReportPair<'a> {
     pub fitted: &'a FittedCourse,
     /// Its summary row (the recommended design, its build sheet).
     pub row: &'a SummaryRow,
+    /// The fit's failed self-checks, a line each ([`crate::fit::checks`]).
+    pub fit_checks: Vec<String>,
 }
 
 fn slug(s: &str) -> String {
@@ -237,6 +239,7 @@ fn section(p: &ReportPair, figs: &[(String, String)]) -> String {
         ));
     }
     s.push_str("</table>\n");
+    s.push_str(&checks_html(&p.fit_checks));
     for (stem, caption) in figs {
         s.push_str(&format!(
             "<figure><img src=\"{stem}.svg\" alt=\"{}\" width=\"{}\"><figcaption>{} \
@@ -246,6 +249,27 @@ fn section(p: &ReportPair, figs: &[(String, String)]) -> String {
             esc(caption)
         ));
     }
+    s
+}
+
+/// The fit's self-checks: what failed, or that it passed.
+fn checks_html(failed: &[String]) -> String {
+    if failed.is_empty() {
+        return "<p>The fit passes its self-checks (segments meet, every traced vertex near the \
+                fitted course, no straight that turns, no curve past a full circle, the lap's \
+                turns adding up).</p>\n"
+            .to_string();
+    }
+    let mut s = format!(
+        "<p class=\"warn\"><b>The fit fails {} self-check{}</b>: the turns and weights below may \
+         not describe the course. Trace these places again, or check the trace.</p>\n<ul>\n",
+        failed.len(),
+        if failed.len() == 1 { "" } else { "s" }
+    );
+    for m in failed {
+        s.push_str(&format!("<li>{}</li>\n", esc(m)));
+    }
+    s.push_str("</ul>\n");
     s
 }
 
