@@ -209,6 +209,9 @@ struct FitOpts {
     /// Position noise of the trace, metres (hand-traced maps: 0.5–2).
     #[arg(long, default_value_t = FitOptions::default().noise_m)]
     noise_m: f64,
+    /// Refine the fit as one G1 chain over the whole lap (experimental, issue 35).
+    #[arg(long)]
+    chain: bool,
 }
 
 #[derive(Args, Debug)]
@@ -282,6 +285,9 @@ struct AccuracyArgs {
     /// The fit's `threshold_sigmas` (as a pipeline's `[fit]` sets it).
     #[arg(long, default_value_t = FitOptions::default().threshold_sigmas)]
     threshold_sigmas: f64,
+    /// Refine each fit as one G1 chain over the whole lap (experimental, issue 35).
+    #[arg(long)]
+    chain: bool,
 }
 
 #[derive(Args, Debug)]
@@ -531,6 +537,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 FitOptions {
                     min_turn_deg: a.min_turn_deg,
                     threshold_sigmas: a.threshold_sigmas,
+                    joint_chain: a.chain,
                     ..FitOptions::default()
                 },
             )?,
@@ -891,6 +898,7 @@ impl FitOpts {
     fn default_opts() -> Self {
         Self {
             noise_m: FitOptions::default().noise_m,
+            chain: false,
         }
     }
     fn options(&self) -> Result<FitOptions> {
@@ -902,6 +910,7 @@ impl FitOpts {
         }
         Ok(FitOptions {
             noise_m: self.noise_m,
+            joint_chain: self.chain,
             ..FitOptions::default()
         })
     }

@@ -164,9 +164,25 @@ fn arc_heading(points: &[[f64; 2]], c: [f64; 2], turn_rad: f64, at_end: bool) ->
     (p[1] - c[1]).atan2(p[0] - c[0]) + turn_rad.signum() * PI / 2.0
 }
 
-/// Each segment's drawn geometry, in order.
+/// Points along each segment, in order, as the checks draw them.
+pub(super) fn drawn(course: &Course, fitted: &FittedCourse) -> Vec<Vec<[f64; 2]>> {
+    pieces(course, fitted)
+        .into_iter()
+        .map(|p| p.points)
+        .collect()
+}
+
+/// Each segment's drawn geometry, in order: its exact place where the fit gives one.
 fn pieces(course: &Course, fitted: &FittedCourse) -> Vec<Piece> {
     let segs = &fitted.segments;
+    if segs.iter().all(|s| s.pose.is_some()) {
+        return segs
+            .iter()
+            .map(|s| Piece {
+                points: super::chain::pose_points(&s.pose.expect("every pose")),
+            })
+            .collect();
+    }
     let mut out: Vec<Option<Piece>> = segs
         .iter()
         .map(|s| match (s.kind, s.centre, s.radius_m) {
@@ -391,14 +407,14 @@ pub fn summarise(failed: &[CheckFailure]) -> Vec<String> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::fit::tests::course;
     use crate::fit::Direction;
 
     /// A stadium lap, anticlockwise: 100 m straights, 30 m half circles, a vertex every
     /// few metres; its exact fit; and the lap distance of each segment's start.
-    fn stadium() -> (Course, FittedCourse) {
+    pub(crate) fn stadium() -> (Course, FittedCourse) {
         let r = 30.0;
         let mut pts = Vec::new();
         let mut ends = vec![0];
@@ -441,6 +457,7 @@ mod tests {
             start_m: at(i),
             end_m: at(i + 1),
             rms_m: 0.0,
+            pose: None,
         };
         let segments = vec![
             seg(0, None),

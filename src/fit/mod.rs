@@ -108,6 +108,7 @@
 //! Hairpins (≥ 170°, near-parallel lines) are not given transitions.
 
 pub mod bootstrap;
+pub mod chain;
 pub mod checks;
 pub mod circle;
 pub mod sbend;
@@ -153,6 +154,10 @@ pub struct FitOptions {
     /// ([`bootstrap::INTERVAL_REPLICATES_PER_REFIT`]); below 2, the standard error is the
     /// analytic one alone and there is no interval from refits.
     pub bootstrap_replicates: usize,
+    /// Refine the fit as one G1 chain over the whole lap ([`chain`]). Off by default:
+    /// an experiment (issue 35) that joins the segments but cannot mend a wrong
+    /// segmentation, and loses turns on synthetic laps (see the README, *Fitting*).
+    pub joint_chain: bool,
 }
 
 impl Default for FitOptions {
@@ -162,6 +167,7 @@ impl Default for FitOptions {
             min_turn_deg: 10.0,
             threshold_sigmas: 3.0,
             bootstrap_replicates: bootstrap::REPLICATES,
+            joint_chain: false,
         }
     }
 }
@@ -217,6 +223,24 @@ pub struct Segment {
     pub end_m: f64,
     /// RMS distance of the segment's vertices from its line or circle, metres.
     pub rms_m: f64,
+    /// Where the segment lies exactly, when the fit drew the lap as one chain.
+    pub pose: Option<Pose>,
+}
+
+/// A segment's exact place: its start, heading and path length, and its curvature at
+/// both ends (equal on an arc, none on a straight, linear between on a clothoid).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pose {
+    /// Start point, metres in the course frame.
+    pub start: [f64; 2],
+    /// Heading at the start, radians anticlockwise from +x.
+    pub heading_rad: f64,
+    /// Length along the fitted path, metres.
+    pub path_length_m: f64,
+    /// Signed curvature at the start (positive: left), 1/m.
+    pub curvature_start: f64,
+    /// Signed curvature at the end, 1/m.
+    pub curvature_end: f64,
 }
 
 impl Segment {
@@ -311,6 +335,11 @@ pub const REFIT_NOISE_MAX_RATIO: f64 = 3.0;
 /// error and has no refits.
 pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
     let (mut fitted, measured_noise_m, kind) = fit_measured(course, options, None);
+    if options.joint_chain {
+        if let Some(segs) = chain::refine(course, &fitted, options.noise_m) {
+            fitted.segments = segs;
+        }
+    }
     if course.points.len() > BOOTSTRAP_MAX_VERTICES || options.bootstrap_replicates < 2 {
         return fitted;
     }
@@ -911,6 +940,7 @@ fn fit_measured(
                     0.0
                 }
             }),
+            pose: None,
         }
     };
     for a in &arcs {
@@ -975,6 +1005,7 @@ fn fit_measured(
                     start_m: from,
                     end_m: to,
                     rms_m: c.rms_m,
+                    pose: None,
                 });
             }
         }
@@ -990,6 +1021,7 @@ fn fit_measured(
             start_m: arc_in,
             end_m: arc_out,
             rms_m: c.rms_m,
+            pose: None,
         });
         raw.sort_by(|x, y| x.start_m.total_cmp(&y.start_m));
         cursor = a.s_out;

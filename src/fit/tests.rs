@@ -1445,6 +1445,7 @@ fn seg(
         start_m,
         end_m: start_m + length_m,
         rms_m: 0.1,
+        pose: None,
     }
 }
 

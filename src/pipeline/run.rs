@@ -71,7 +71,7 @@ fn par_map<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> 
 /// Stage versions: bump one when its code changes what it computes.
 pub const STAGE_VERSIONS: [(&str, u32); 8] = [
     ("ingest", 1),
-    ("fit", 57),
+    ("fit", 58),
     ("weights", 6),
     ("optimize", 2),
     ("mileage", 4),

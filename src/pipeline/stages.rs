@@ -6,7 +6,7 @@
 
 use super::parquet::{ColumnData, Table};
 use crate::course::{Course, Projection};
-use crate::fit::{Direction, FittedCourse, Segment, SegmentKind};
+use crate::fit::{Direction, FittedCourse, Pose, Segment, SegmentKind};
 use crate::weights::{Bin, Weights};
 
 /// Floats in metadata: Rust's shortest round-trip form, which parses back to the same bits.
@@ -99,7 +99,9 @@ fn word<T: std::fmt::Debug>(v: T) -> String {
 
 /// The fitted segments: `replicate`, `index` (UInt32), `kind`, `direction` (String),
 /// `radius_m`, `radius_se_m`, `centre_x_m`, `centre_y_m` (null for straights),
-/// `length_m`, `turn_deg`, `start_m`, `end_m`, `rms_m`; metadata `length_m`, `closed`,
+/// `length_m`, `turn_deg`, `start_m`, `end_m`, `rms_m`, and the segment's exact place
+/// where the fit drew one chain (`pose_x_m`, `pose_y_m`, `pose_heading_rad`,
+/// `pose_length_m`, `pose_curvature_start`, `pose_curvature_end`, else null); metadata `length_m`, `closed`,
 /// `noise_m`, and `replicate_length_m`, `replicate_noise_m` (JSON lists). Replicate 0
 /// is the fit, 1…N its refits.
 pub fn fitted_table(f: &FittedCourse) -> Table {
@@ -142,6 +144,18 @@ pub fn fitted_table(f: &FittedCourse) -> Table {
         .with("start_m", fl(|s| s.start_m))
         .with("end_m", fl(|s| s.end_m))
         .with("rms_m", fl(|s| s.rms_m))
+        .with("pose_x_m", ol(|s| s.pose.map(|p| p.start[0])))
+        .with("pose_y_m", ol(|s| s.pose.map(|p| p.start[1])))
+        .with("pose_heading_rad", ol(|s| s.pose.map(|p| p.heading_rad)))
+        .with("pose_length_m", ol(|s| s.pose.map(|p| p.path_length_m)))
+        .with(
+            "pose_curvature_start",
+            ol(|s| s.pose.map(|p| p.curvature_start)),
+        )
+        .with(
+            "pose_curvature_end",
+            ol(|s| s.pose.map(|p| p.curvature_end)),
+        )
         .meta("length_m", num(f.length_m))
         .meta("closed", f.closed.to_string())
         .meta("noise_m", num(f.noise_m))
@@ -163,6 +177,26 @@ pub fn fitted_from(t: &Table) -> Result<FittedCourse, String> {
     let (cx, cy) = (t.opt_f64s("centre_x_m")?, t.opt_f64s("centre_y_m")?);
     let (length, turn) = (t.f64s("length_m")?, t.f64s("turn_deg")?);
     let (start, end, rms) = (t.f64s("start_m")?, t.f64s("end_m")?, t.f64s("rms_m")?);
+    let pose: Vec<Vec<Option<f64>>> = [
+        "pose_x_m",
+        "pose_y_m",
+        "pose_heading_rad",
+        "pose_length_m",
+        "pose_curvature_start",
+        "pose_curvature_end",
+    ]
+    .iter()
+    .map(|c| t.opt_f64s(c))
+    .collect::<Result<_, _>>()?;
+    let pose_at = |i: usize| -> Option<Pose> {
+        Some(Pose {
+            start: [pose[0][i]?, pose[1][i]?],
+            heading_rad: pose[2][i]?,
+            path_length_m: pose[3][i]?,
+            curvature_start: pose[4][i]?,
+            curvature_end: pose[5][i]?,
+        })
+    };
     let closed = meta_bool(t, "closed")?;
     let (lengths, noises) = (
         meta_list(t, "replicate_length_m")?,
@@ -209,6 +243,7 @@ pub fn fitted_from(t: &Table) -> Result<FittedCourse, String> {
             start_m: start[i],
             end_m: end[i],
             rms_m: rms[i],
+            pose: pose_at(i),
         });
     }
     let mut fitted = fits.remove(0);

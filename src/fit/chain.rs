@@ -1,0 +1,654 @@
+//! The whole lap refined jointly as one G1-continuous chain of straights, arcs and
+//! clothoids, by least squares over every traced vertex (Levenberg–Marquardt).
+//!
+//! Each piece has its own start pose, its length and, for an arc, its curvature; a
+//! clothoid runs linearly between the curvatures of the pieces beside it. Stiff
+//! residuals join each piece's end to the next one's start, position and heading (a
+//! closed lap's last to its first), so the chain is continuous and tangent to a
+//! hundredth of the noise, and each piece's parameters touch only its neighbours' rows:
+//! the normal equations are banded (multiple shooting). Each vertex's residual is its
+//! signed distance from the chain along the normal at its foot, found again after every
+//! step.
+
+use super::{FittedCourse, Pose, Segment, SegmentKind};
+use crate::course::{dist, Course};
+use nalgebra::{DMatrix, DVector};
+use std::f64::consts::PI;
+
+/// Vertices the refinement weighs at most: beyond, an even subset (its cost goes as
+/// vertices × parameters, and a dense trace's vertices add no information past this).
+const MAX_VERTICES: usize = 3000;
+/// The joins' weight against a vertex's (per noise deviation), raised in these steps so
+/// the vertices shape the pieces before the joins pull them shut (to a hundredth of the
+/// noise at the last): stiff joins from the start twist pieces to meet.
+const JOIN_WEIGHTS: [f64; 3] = [1.0, 10.0, 100.0];
+/// Length scale turning the heading closure into metres.
+const HEADING_SCALE_M: f64 = 10.0;
+/// Levenberg–Marquardt iterations at most.
+const MAX_ITERATIONS: usize = 40;
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Kind {
+    Straight,
+    Arc,
+    Clothoid,
+}
+
+/// Where each piece starts, and its curvature at both ends.
+#[derive(Clone, Copy, Debug)]
+struct Placed {
+    start: [f64; 2],
+    heading: f64,
+    length: f64,
+    k0: f64,
+    k1: f64,
+}
+
+/// `sin(x)/x`, stable at 0.
+fn sinc(x: f64) -> f64 {
+    if x.abs() < 1e-4 {
+        1.0 - x * x / 6.0
+    } else {
+        x.sin() / x
+    }
+}
+
+/// Gauss–Legendre nodes and weights on [−1, 1], four points.
+const GL: [(f64, f64); 4] = [
+    (-0.861_136_311_594_052_6, 0.347_854_845_137_453_9),
+    (-0.339_981_043_584_856_3, 0.652_145_154_862_546_1),
+    (0.339_981_043_584_856_3, 0.652_145_154_862_546_1),
+    (0.861_136_311_594_052_6, 0.347_854_845_137_453_9),
+];
+
+impl Placed {
+    /// Point and heading `s` metres into the piece.
+    fn at(&self, s: f64) -> ([f64; 2], f64) {
+        let c = (self.k1 - self.k0) / self.length.max(1e-12);
+        let heading = self.heading + self.k0 * s + 0.5 * c * s * s;
+        if c.abs() * s < 1e-12 {
+            // Straight or arc: the chord, exactly.
+            let half = 0.5 * self.k0 * s;
+            let chord = s * sinc(half);
+            let dir = self.heading + half;
+            return (
+                [
+                    self.start[0] + chord * dir.cos(),
+                    self.start[1] + chord * dir.sin(),
+                ],
+                heading,
+            );
+        }
+        // A clothoid: the heading's integral by Gauss–Legendre on pieces turning at
+        // most 0.2 rad each.
+        let turn = (self.k0 * s).abs() + (0.5 * c * s * s).abs();
+        let parts = ((turn / 0.2).ceil() as usize).clamp(1, 64);
+        let h = s / parts as f64;
+        let (mut x, mut y) = (self.start[0], self.start[1]);
+        for p in 0..parts {
+            let mid = (p as f64 + 0.5) * h;
+            for (u, w) in GL {
+                let t = mid + 0.5 * h * u;
+                let th = self.heading + self.k0 * t + 0.5 * c * t * t;
+                x += 0.5 * h * w * th.cos();
+                y += 0.5 * h * w * th.sin();
+            }
+        }
+        ([x, y], heading)
+    }
+
+    fn end(&self) -> ([f64; 2], f64) {
+        self.at(self.length)
+    }
+}
+
+/// Points along a segment's exact place, at most half a metre or 2° apart.
+pub(super) fn pose_points(p: &Pose) -> Vec<[f64; 2]> {
+    let placed = Placed {
+        start: p.start,
+        heading: p.heading_rad,
+        length: p.path_length_m,
+        k0: p.curvature_start,
+        k1: p.curvature_end,
+    };
+    let turn = p.curvature_start.abs().max(p.curvature_end.abs()) * p.path_length_m;
+    let n = ((p.path_length_m / 0.5).max(turn / 0.035).ceil() as usize).clamp(1, 20_000);
+    (0..=n)
+        .map(|k| placed.at(p.path_length_m * k as f64 / n as f64).0)
+        .collect()
+}
+
+/// The parameters: piece `i`'s from `offset[i]`, its start `x`, `y`, heading `θ`, then
+/// `ln L` and, for an arc, its curvature.
+struct Model {
+    kinds: Vec<Kind>,
+    offset: Vec<usize>,
+    closed: bool,
+    params: usize,
+    /// The joins' weight now (one of [`JOIN_WEIGHTS`]).
+    join_weight: f64,
+}
+
+impl Model {
+    fn new(kinds: Vec<Kind>, closed: bool) -> Self {
+        let mut offset = Vec::with_capacity(kinds.len());
+        let mut next = 0;
+        for k in &kinds {
+            offset.push(next);
+            next += if *k == Kind::Arc { 5 } else { 4 };
+        }
+        Self {
+            kinds,
+            offset,
+            closed,
+            params: next,
+            join_weight: JOIN_WEIGHTS[0],
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.kinds.len()
+    }
+
+    fn prev(&self, i: usize) -> Option<usize> {
+        match i {
+            0 if self.closed => Some(self.len() - 1),
+            0 => None,
+            _ => Some(i - 1),
+        }
+    }
+
+    fn next(&self, i: usize) -> Option<usize> {
+        if i + 1 < self.len() {
+            Some(i + 1)
+        } else {
+            self.closed.then_some(0)
+        }
+    }
+
+    /// The parameters of piece `i`.
+    fn columns(&self, i: usize) -> std::ops::Range<usize> {
+        self.offset[i]..self.offset.get(i + 1).copied().unwrap_or(self.params)
+    }
+
+    fn kappa(&self, x: &DVector<f64>, i: usize) -> f64 {
+        if self.kinds[i] == Kind::Arc {
+            x[self.offset[i] + 4]
+        } else {
+            0.0
+        }
+    }
+
+    fn piece(&self, x: &DVector<f64>, i: usize) -> Placed {
+        let o = self.offset[i];
+        // A clothoid eases between its neighbours' curvatures (an arc's, or none).
+        let side = |j: Option<usize>| {
+            j.filter(|&j| self.kinds[j] == Kind::Arc)
+                .map_or(0.0, |j| self.kappa(x, j))
+        };
+        let (k0, k1) = match self.kinds[i] {
+            Kind::Straight => (0.0, 0.0),
+            Kind::Arc => (self.kappa(x, i), self.kappa(x, i)),
+            Kind::Clothoid => (side(self.prev(i)), side(self.next(i))),
+        };
+        Placed {
+            start: [x[o], x[o + 1]],
+            heading: x[o + 2],
+            length: x[o + 3].exp(),
+            k0,
+            k1,
+        }
+    }
+
+    /// The pieces whose parameters a block of piece `i` reads: itself and its
+    /// neighbours.
+    fn around(&self, i: usize) -> Vec<usize> {
+        let mut v = vec![i];
+        v.extend(self.prev(i));
+        v.extend(self.next(i));
+        v.sort_unstable();
+        v.dedup();
+        v
+    }
+}
+
+/// The vertices each piece answers for: (vertex, fraction of the piece's length).
+type Feet = Vec<Vec<(usize, f64)>>;
+
+/// Each vertex's foot on the chain: the nearest point of its piece or the two beside.
+fn feet(model: &Model, x: &DVector<f64>, pts: &[[f64; 2]], own: &[usize]) -> Feet {
+    let n = model.len();
+    let samples: Vec<Vec<(f64, [f64; 2])>> = (0..n)
+        .map(|i| {
+            let p = model.piece(x, i);
+            let turn = p.k0.abs().max(p.k1.abs()) * p.length;
+            let m = ((p.length / 0.5).max(turn / 0.035).ceil() as usize).clamp(1, 4000);
+            (0..=m)
+                .map(|k| {
+                    let f = k as f64 / m as f64;
+                    (f, p.at(f * p.length).0)
+                })
+                .collect()
+        })
+        .collect();
+    let mut out: Feet = vec![Vec::new(); n];
+    for (j, &q) in pts.iter().enumerate() {
+        let o = own[j];
+        let mut best = (f64::INFINITY, o, 0.0);
+        for i in [model.prev(o), Some(o), model.next(o)]
+            .into_iter()
+            .flatten()
+        {
+            let s = &samples[i];
+            for k in 0..s.len().saturating_sub(1) {
+                let (a, b) = (s[k].1, s[k + 1].1);
+                let (foot, t) = crate::course::nearest_on_segment(q, a, b);
+                let d = dist(q, foot);
+                if d < best.0 {
+                    best = (d, i, s[k].0 + t * (s[k + 1].0 - s[k].0));
+                }
+            }
+        }
+        out[best.1].push((j, best.2));
+    }
+    out
+}
+
+/// Piece `i`'s rows: its vertices' normal distances in noise deviations, then (where a
+/// piece follows) how far its end lies from the next one's start, stiffly weighted.
+fn block(
+    model: &Model,
+    x: &DVector<f64>,
+    i: usize,
+    pts: &[[f64; 2]],
+    feet: &Feet,
+    noise_m: f64,
+    out: &mut Vec<f64>,
+) {
+    out.clear();
+    let p = model.piece(x, i);
+    for &(j, f) in &feet[i] {
+        let (c, h) = p.at(f * p.length);
+        let q = pts[j];
+        out.push((-h.sin() * (q[0] - c[0]) + h.cos() * (q[1] - c[1])) / noise_m);
+    }
+    if let Some(k) = model.next(i) {
+        let (end, h) = p.end();
+        let o = model.offset[k];
+        let w = model.join_weight / noise_m;
+        out.push(w * (end[0] - x[o]));
+        out.push(w * (end[1] - x[o + 1]));
+        out.push(w * HEADING_SCALE_M * super::wrap(h - x[o + 2]));
+    }
+}
+
+fn cost(model: &Model, x: &DVector<f64>, pts: &[[f64; 2]], feet: &Feet, noise_m: f64) -> f64 {
+    let mut rows = Vec::new();
+    (0..model.len())
+        .map(|i| {
+            block(model, x, i, pts, feet, noise_m, &mut rows);
+            rows.iter().map(|r| r * r).sum::<f64>()
+        })
+        .sum()
+}
+
+/// The normal equations `JᵀJ`, `Jᵀr`, block by block (forward differences, the feet
+/// held).
+fn normal_equations(
+    model: &Model,
+    x: &DVector<f64>,
+    pts: &[[f64; 2]],
+    feet: &Feet,
+    noise_m: f64,
+) -> (DMatrix<f64>, DVector<f64>) {
+    let p = model.params;
+    let mut jtj = DMatrix::zeros(p, p);
+    let mut jtr = DVector::zeros(p);
+    let (mut r0, mut rh) = (Vec::new(), Vec::new());
+    for i in 0..model.len() {
+        block(model, x, i, pts, feet, noise_m, &mut r0);
+        if r0.is_empty() {
+            continue;
+        }
+        let cols: Vec<usize> = model
+            .around(i)
+            .into_iter()
+            .flat_map(|k| model.columns(k))
+            .collect();
+        let mut jb = DMatrix::zeros(r0.len(), cols.len());
+        let mut xh = x.clone();
+        for (ci, &c) in cols.iter().enumerate() {
+            let h = 1e-7 * x[c].abs().max(1.0);
+            xh[c] = x[c] + h;
+            block(model, &xh, i, pts, feet, noise_m, &mut rh);
+            xh[c] = x[c];
+            for (row, (a, b)) in rh.iter().zip(&r0).enumerate() {
+                jb[(row, ci)] = (a - b) / h;
+            }
+        }
+        let r = DVector::from_column_slice(&r0);
+        let g = jb.transpose() * &r;
+        let h = jb.transpose() * &jb;
+        for (a, &ca) in cols.iter().enumerate() {
+            jtr[ca] += g[a];
+            for (b, &cb) in cols.iter().enumerate() {
+                jtj[(ca, cb)] += h[(a, b)];
+            }
+        }
+    }
+    (jtj, jtr)
+}
+
+/// Refines `fitted` (its segments in lap order, covering it) into one G1 chain through
+/// `course`'s vertices, noise `noise_m`. `None` where the chain cannot be set up or
+/// does not fit better than where it started.
+pub(super) fn refine(course: &Course, fitted: &FittedCourse, noise_m: f64) -> Option<Vec<Segment>> {
+    let segs = &fitted.segments;
+    if segs.len() < 2 || course.points.len() < 4 {
+        return None;
+    }
+    let kinds: Vec<Kind> = segs
+        .iter()
+        .map(|s| match (s.kind, s.radius_m) {
+            (SegmentKind::Arc, Some(_)) if s.centre.is_some() => Kind::Arc,
+            (SegmentKind::Transition, Some(_)) => Kind::Clothoid,
+            _ => Kind::Straight,
+        })
+        .collect();
+    let mut model = Model::new(kinds, fitted.closed);
+    // Each piece starts where the checks draw its segment.
+    let drawn = super::checks::drawn(course, fitted);
+    let mut x = DVector::zeros(model.params);
+    for (i, s) in segs.iter().enumerate() {
+        let o = model.offset[i];
+        let pts = &drawn[i];
+        let (a, b) = (pts[0], *pts.last()?);
+        x[o] = a[0];
+        x[o + 1] = a[1];
+        let (heading, length) = match (model.kinds[i], s.centre, s.radius_m) {
+            (Kind::Arc, Some(c), Some(r)) => {
+                let sign = s.turn_rad.signum();
+                let turn = s.turn_rad.abs().clamp(1e-3, PI);
+                x[o + 4] = sign / r;
+                ((a[1] - c[1]).atan2(a[0] - c[0]) + sign * PI / 2.0, r * turn)
+            }
+            (Kind::Straight, ..) => ((b[1] - a[1]).atan2(b[0] - a[0]), dist(a, b)),
+            _ => {
+                let c = pts.get(1).copied().unwrap_or(b);
+                ((c[1] - a[1]).atan2(c[0] - a[0]), s.length_m)
+            }
+        };
+        x[o + 2] = heading;
+        x[o + 3] = length.max(0.1).ln();
+    }
+    // The vertices, each first owned by the segment whose stretch holds it.
+    let n = course.points.len();
+    let step = n.div_ceil(MAX_VERTICES).max(1);
+    let mut s_of = vec![0.0; n];
+    for k in 1..n {
+        s_of[k] = s_of[k - 1] + dist(course.points[k - 1], course.points[k]);
+    }
+    let picked: Vec<usize> = (0..n).step_by(step).collect();
+    let pts: Vec<[f64; 2]> = picked.iter().map(|&k| course.points[k]).collect();
+    let own: Vec<usize> = picked
+        .iter()
+        .map(|&k| {
+            segs.partition_point(|sg| sg.start_m <= s_of[k])
+                .saturating_sub(1)
+        })
+        .map(|i| {
+            // Before the first segment's start, a closed lap's last segment holds it.
+            if fitted.closed && i == 0 && s_of[picked[0]] < segs[0].start_m {
+                segs.len() - 1
+            } else {
+                i
+            }
+        })
+        .collect();
+    let mut foot = feet(&model, &x, &pts, &own);
+    model.join_weight = *JOIN_WEIGHTS.last().expect("weights");
+    let start_cost = cost(&model, &x, &pts, &foot, noise_m);
+    for w in JOIN_WEIGHTS {
+        model.join_weight = w;
+        (x, foot) = least_squares(&model, x, foot, &pts, noise_m);
+    }
+    if cost(&model, &x, &pts, &foot, noise_m) >= start_cost {
+        return None;
+    }
+    Some(segments_of(
+        &model, &x, course, fitted, &foot, &s_of, &picked,
+    ))
+}
+
+/// Levenberg–Marquardt from `x`, the feet found again after every step.
+fn least_squares(
+    model: &Model,
+    mut x: DVector<f64>,
+    mut foot: Feet,
+    pts: &[[f64; 2]],
+    noise_m: f64,
+) -> (DVector<f64>, Feet) {
+    let mut current = cost(model, &x, pts, &foot, noise_m);
+    let mut mu = 1e-3;
+    for _ in 0..MAX_ITERATIONS {
+        let (jtj, jtr) = normal_equations(model, &x, pts, &foot, noise_m);
+        let mut improved = false;
+        for _ in 0..12 {
+            let mut a = jtj.clone();
+            for d in 0..model.params {
+                a[(d, d)] += mu * jtj[(d, d)].max(1e-9);
+            }
+            let Some(delta) = a.cholesky().map(|c| c.solve(&(-&jtr))) else {
+                mu *= 10.0;
+                continue;
+            };
+            let xn = &x + &delta;
+            if xn.iter().any(|v| !v.is_finite()) {
+                mu *= 10.0;
+                continue;
+            }
+            // The feet follow the chain, each among its own piece's neighbours.
+            let mut owners = vec![0; pts.len()];
+            for (i, f) in foot.iter().enumerate() {
+                for &(j, _) in f {
+                    owners[j] = i;
+                }
+            }
+            let fn_ = feet(model, &xn, pts, &owners);
+            let cn = cost(model, &xn, pts, &fn_, noise_m);
+            if cn < current {
+                improved = current - cn > 1e-9 * current.max(1e-12);
+                (x, foot, current) = (xn, fn_, cn);
+                mu = (mu / 3.0).max(1e-12);
+                break;
+            }
+            mu *= 10.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    (x, foot)
+}
+
+/// The refined chain as segments: geometry from the chain, positions along the lap
+/// from where the vertices' feet fall.
+fn segments_of(
+    model: &Model,
+    x: &DVector<f64>,
+    course: &Course,
+    fitted: &FittedCourse,
+    feet: &Feet,
+    s_of: &[f64],
+    picked: &[usize],
+) -> Vec<Segment> {
+    let placed: Vec<Placed> = (0..model.len()).map(|i| model.piece(x, i)).collect();
+    let lap = course.length_m;
+    let mut chain_s = vec![0.0];
+    for p in &placed {
+        chain_s.push(chain_s.last().expect("a start") + p.length);
+    }
+    let start_lap = fitted.segments[0].start_m;
+    let total_lap = if fitted.closed {
+        lap
+    } else {
+        fitted.segments.last().map_or(lap, |s| s.end_m) - start_lap
+    };
+    // (chain distance, lap distance from the chain's start) at each weighed vertex.
+    let mut pairs: Vec<(f64, f64)> = feet
+        .iter()
+        .enumerate()
+        .flat_map(|(i, f)| {
+            let (cs, len) = (chain_s[i], placed[i].length);
+            f.iter().map(move |&(j, t)| (cs + t * len, j))
+        })
+        .map(|(c, j)| {
+            let mut s = s_of[picked[j]] - start_lap;
+            if fitted.closed {
+                s = s.rem_euclid(lap);
+            }
+            (c, s)
+        })
+        .collect();
+    pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let total_chain = *chain_s.last().expect("an end");
+    let mut knots = vec![(0.0, 0.0)];
+    for &(c, s) in &pairs {
+        let last = *knots.last().expect("a knot");
+        if c > last.0 + 1e-9 && s >= last.1 && c < total_chain && s <= total_lap {
+            knots.push((c, s));
+        }
+    }
+    knots.push((total_chain, total_lap));
+    let to_lap = |c: f64| -> f64 {
+        let i = knots
+            .partition_point(|k| k.0 <= c)
+            .clamp(1, knots.len() - 1);
+        let (a, b) = (knots[i - 1], knots[i]);
+        let t = if b.0 > a.0 {
+            (c - a.0) / (b.0 - a.0)
+        } else {
+            0.0
+        };
+        (a.1 + t * (b.1 - a.1)).clamp(0.0, total_lap)
+    };
+    placed
+        .iter()
+        .zip(&fitted.segments)
+        .enumerate()
+        .map(|(i, (p, s))| {
+            let from = to_lap(chain_s[i]);
+            let to = if i + 1 == placed.len() {
+                total_lap
+            } else {
+                to_lap(chain_s[i + 1])
+            };
+            let turn = 0.5 * (p.k0 + p.k1) * p.length;
+            let curved = model.kinds[i] != Kind::Straight;
+            let centre = (model.kinds[i] == Kind::Arc).then(|| {
+                [
+                    p.start[0] - p.heading.sin() / p.k0,
+                    p.start[1] + p.heading.cos() / p.k0,
+                ]
+            });
+            let mut start_m = start_lap + from;
+            if fitted.closed {
+                start_m = start_m.rem_euclid(lap);
+            }
+            Segment {
+                index: i,
+                kind: s.kind,
+                direction: super::direction_of(turn),
+                radius_m: curved.then(|| 1.0 / p.k0.abs().max(p.k1.abs()).max(1e-9)),
+                radius_se_m: s.radius_se_m,
+                centre,
+                length_m: to - from,
+                turn_rad: turn,
+                start_m,
+                end_m: start_m + (to - from),
+                rms_m: s.rms_m,
+                pose: Some(Pose {
+                    start: p.start,
+                    heading_rad: p.heading,
+                    path_length_m: p.length,
+                    curvature_start: p.k0,
+                    curvature_end: p.k1,
+                }),
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fit::checks::{check, tests::stadium};
+
+    #[test]
+    fn a_pose_draws_its_arc_and_its_clothoid_eases_in() {
+        let arc = Pose {
+            start: [0.0, -10.0],
+            heading_rad: 0.0,
+            path_length_m: 10.0 * PI,
+            curvature_start: 0.1,
+            curvature_end: 0.1,
+        };
+        let pts = pose_points(&arc);
+        assert!(pts.iter().all(|p| (p[0].hypot(p[1]) - 10.0).abs() < 1e-9));
+        let end = pts.last().unwrap();
+        assert!(
+            (end[0]).abs() < 1e-9 && (end[1] - 10.0).abs() < 1e-9,
+            "{end:?}"
+        );
+        // A clothoid from straight to 1/20 m over 20 m turns half of 20/20 rad.
+        let c = Placed {
+            start: [0.0, 0.0],
+            heading: 0.0,
+            length: 20.0,
+            k0: 0.0,
+            k1: 0.05,
+        };
+        let (p, h) = c.end();
+        assert!((h - 0.5).abs() < 1e-12);
+        // Its end lies where the Fresnel integrals put it: x = ∫cos(s²/800), y = ∫sin.
+        let n = 200_000;
+        let (mut x, mut y) = (0.0, 0.0);
+        for k in 0..n {
+            let s = 20.0 * (k as f64 + 0.5) / n as f64;
+            x += (s * s / 800.0).cos() * 20.0 / n as f64;
+            y += (s * s / 800.0).sin() * 20.0 / n as f64;
+        }
+        assert!(
+            (p[0] - x).abs() < 1e-6 && (p[1] - y).abs() < 1e-6,
+            "{p:?} vs {x} {y}"
+        );
+    }
+
+    #[test]
+    fn a_lap_drawn_apart_is_joined_into_one_chain_through_its_vertices() {
+        let (c, mut f) = stadium();
+        // The fit as a rule-based fitter leaves it: an arc 2 m off and 10 % too wide,
+        // the other arc turning 20° short.
+        f.segments[1].centre = Some([101.0, 1.5]);
+        f.segments[1].radius_m = Some(33.0);
+        f.segments[3].turn_rad = PI - 20f64.to_radians();
+        assert!(!check(&c, &f, 0.5).is_empty());
+        let segs = refine(&c, &f, 0.5).expect("a better chain");
+        let joined = FittedCourse {
+            segments: segs,
+            ..f.clone()
+        };
+        assert_eq!(check(&c, &joined, 0.5), vec![], "{:?}", joined.segments);
+        for i in [1, 3] {
+            let r = joined.segments[i].radius_m.unwrap();
+            assert!((r - 30.0).abs() < 0.05, "arc {i}: {r}");
+        }
+        // The chain is shut, and its lengths add up to the lap.
+        let total: f64 = joined.segments.iter().map(|s| s.length_m).sum();
+        assert!(
+            (total - c.length_m).abs() < 1e-6,
+            "{total} vs {}",
+            c.length_m
+        );
+    }
+}
