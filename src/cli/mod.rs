@@ -10,7 +10,7 @@ mod pipelines;
 use ackertrack::course::TraceFormat;
 use ackertrack::design;
 use ackertrack::design::{assess, price, recommend, DesignQuery};
-use ackertrack::fit::{checks, fit, FitOptions, FittedCourse};
+use ackertrack::fit::{checks, fit, FitMethod, FitOptions, FittedCourse};
 use ackertrack::linkage::{
     area_total, linspace, radius_for_outside_m, surface, valley_fit, Layout, Linkage, Objective,
     Precision, Sweep,
@@ -204,14 +204,36 @@ struct TraceArgs {
     input_format: Option<InputFormat>,
 }
 
+/// The fitter to use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum Method {
+    /// The rule-based fitter.
+    Rules,
+    /// Experimental: the rules' segments refined as one G1 chain.
+    Chain,
+    /// Experimental: the heading profile partitioned, then one G1 chain.
+    Partition,
+}
+
+impl From<Method> for FitMethod {
+    fn from(m: Method) -> Self {
+        match m {
+            Method::Rules => FitMethod::Rules,
+            Method::Chain => FitMethod::RulesChain,
+            Method::Partition => FitMethod::Partition,
+        }
+    }
+}
+
 #[derive(Args, Debug, Clone)]
 struct FitOpts {
     /// Position noise of the trace, metres (hand-traced maps: 0.5–2).
     #[arg(long, default_value_t = FitOptions::default().noise_m)]
     noise_m: f64,
-    /// Refine the fit as one G1 chain over the whole lap (experimental, issue 35).
-    #[arg(long)]
-    chain: bool,
+    /// The fitter: `rules` (the default), or the experiments `chain` and `partition`
+    /// (issue 35; see the README, *Fitting*).
+    #[arg(long, value_enum, default_value_t = Method::Rules)]
+    method: Method,
 }
 
 #[derive(Args, Debug)]
@@ -285,9 +307,9 @@ struct AccuracyArgs {
     /// The fit's `threshold_sigmas` (as a pipeline's `[fit]` sets it).
     #[arg(long, default_value_t = FitOptions::default().threshold_sigmas)]
     threshold_sigmas: f64,
-    /// Refine each fit as one G1 chain over the whole lap (experimental, issue 35).
-    #[arg(long)]
-    chain: bool,
+    /// The fitter: `rules` (the default), or the experiments `chain` and `partition`.
+    #[arg(long, value_enum, default_value_t = Method::Rules)]
+    method: Method,
 }
 
 #[derive(Args, Debug)]
@@ -537,7 +559,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 FitOptions {
                     min_turn_deg: a.min_turn_deg,
                     threshold_sigmas: a.threshold_sigmas,
-                    joint_chain: a.chain,
+                    method: a.method.into(),
                     ..FitOptions::default()
                 },
             )?,
@@ -898,7 +920,7 @@ impl FitOpts {
     fn default_opts() -> Self {
         Self {
             noise_m: FitOptions::default().noise_m,
-            chain: false,
+            method: Method::Rules,
         }
     }
     fn options(&self) -> Result<FitOptions> {
@@ -910,7 +932,7 @@ impl FitOpts {
         }
         Ok(FitOptions {
             noise_m: self.noise_m,
-            joint_chain: self.chain,
+            method: self.method.into(),
             ..FitOptions::default()
         })
     }

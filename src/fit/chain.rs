@@ -270,7 +270,11 @@ fn block(
     for &(j, f) in &feet[i] {
         let (c, h) = p.at(f * p.length);
         let q = pts[j];
-        out.push((-h.sin() * (q[0] - c[0]) + h.cos() * (q[1] - c[1])) / noise_m);
+        // The whole distance, signed by the side: at an interior foot it is the normal
+        // one; at a piece's end it also counts how far the vertex lies past it (else
+        // a piece could shrink from under its vertices).
+        let normal = -h.sin() * (q[0] - c[0]) + h.cos() * (q[1] - c[1]);
+        out.push(normal.signum() * dist(q, c) / noise_m);
     }
     if let Some(k) = model.next(i) {
         let (end, h) = p.end();
@@ -415,9 +419,139 @@ pub(super) fn refine(course: &Course, fitted: &FittedCourse, noise_m: f64) -> Op
     if cost(&model, &x, &pts, &foot, noise_m) >= start_cost {
         return None;
     }
+    let frame = Frame {
+        closed: fitted.closed,
+        start_lap: segs[0].start_m,
+        total_lap: if fitted.closed {
+            course.length_m
+        } else {
+            segs.last().map_or(course.length_m, |s| s.end_m) - segs[0].start_m
+        },
+        se: segs.iter().map(|s| s.radius_se_m).collect(),
+        rms: segs.iter().map(|s| s.rms_m).collect(),
+    };
     Some(segments_of(
-        &model, &x, course, fitted, &foot, &s_of, &picked,
+        &model, &x, course, &frame, &foot, &s_of, &picked,
     ))
+}
+
+/// A lap fitted afresh: partitioned by its heading profile ([`super::partition`]), a
+/// short arc let in wherever two straights meet (a corner the trace draws as one
+/// vertex), then refined as one chain. Radius standard errors from the chain's own
+/// covariance.
+pub(super) fn fit_partitioned(course: &Course, noise_m: f64) -> Option<FittedCourse> {
+    let (parts, start_lap) = super::partition::partition(course, noise_m);
+    if parts.is_empty() || course.points.len() < 4 {
+        return None;
+    }
+    // (kind, from, to, heading, curvature), lap distances from `start_lap`.
+    let mut pieces: Vec<(Kind, f64, f64, f64, f64)> = Vec::new();
+    let closed = course.closed;
+    for (i, p) in parts.iter().enumerate() {
+        let kind = if p.arc { Kind::Arc } else { Kind::Straight };
+        pieces.push((kind, p.from_m, p.to_m, p.heading_rad, p.kappa));
+        // (A closed lap is cut in the middle of a straight edge: its two ends are one
+        // straight, with no corner between.)
+        let next = parts.get(i + 1).copied();
+        if let Some(q) = next.filter(|q| !p.arc && !q.arc) {
+            let turn = super::wrap(q.heading_rad - p.heading_rad);
+            let l = (0.25 * (p.to_m - p.from_m).min(q.to_m - q.from_m)).clamp(0.2, 3.0);
+            let last = pieces.last_mut().expect("a piece");
+            last.2 -= 0.5 * l;
+            pieces.push((
+                Kind::Arc,
+                p.to_m - 0.5 * l,
+                p.to_m + 0.5 * l,
+                p.heading_rad,
+                turn / l,
+            ));
+        }
+    }
+    // Pieces after an inserted arc start where it ends.
+    for i in 1..pieces.len() {
+        if pieces[i - 1].0 == Kind::Arc && pieces[i].1 < pieces[i - 1].2 {
+            pieces[i].1 = pieces[i - 1].2;
+        }
+    }
+    let kinds: Vec<Kind> = pieces.iter().map(|p| p.0).collect();
+    let mut model = Model::new(kinds, closed);
+    let mut x = DVector::zeros(model.params);
+    for (i, &(kind, from, to, heading, kappa)) in pieces.iter().enumerate() {
+        let o = model.offset[i];
+        let a = course.point_at(start_lap + from);
+        x[o] = a[0];
+        x[o + 1] = a[1];
+        x[o + 2] = heading;
+        x[o + 3] = (to - from).max(0.1).ln();
+        if kind == Kind::Arc {
+            x[o + 4] = kappa;
+        }
+    }
+    let n = course.points.len();
+    let step = n.div_ceil(MAX_VERTICES).max(1);
+    let mut s_of = vec![0.0; n];
+    for k in 1..n {
+        s_of[k] = s_of[k - 1] + dist(course.points[k - 1], course.points[k]);
+    }
+    let picked: Vec<usize> = (0..n).step_by(step).collect();
+    let pts: Vec<[f64; 2]> = picked.iter().map(|&k| course.points[k]).collect();
+    let own: Vec<usize> = picked
+        .iter()
+        .map(|&k| {
+            let mut s = s_of[k] - start_lap;
+            if closed {
+                s = s.rem_euclid(course.length_m);
+            }
+            pieces.partition_point(|p| p.1 <= s).saturating_sub(1)
+        })
+        .collect();
+    let mut foot = feet(&model, &x, &pts, &own);
+    for w in JOIN_WEIGHTS {
+        model.join_weight = w;
+        (x, foot) = least_squares(&model, x, foot, &pts, noise_m);
+    }
+    // The curvatures' standard errors: the normal equations' inverse, the residuals
+    // being in noise deviations already.
+    let (jtj, _) = normal_equations(&model, &x, &pts, &foot, noise_m);
+    let inv = jtj.cholesky().map(|c| c.inverse());
+    let se: Vec<Option<f64>> = (0..model.len())
+        .map(|i| {
+            let k = model.kappa(&x, i);
+            (model.kinds[i] == Kind::Arc)
+                .then(|| {
+                    inv.as_ref()
+                        .map(|m| m[(model.offset[i] + 4, model.offset[i] + 4)])
+                })
+                .flatten()
+                .filter(|v| v.is_finite() && *v >= 0.0)
+                .map(|v| v.sqrt() / (k * k).max(1e-12))
+        })
+        .collect();
+    let frame = Frame {
+        closed,
+        start_lap,
+        total_lap: course.length_m,
+        se,
+        rms: vec![0.0; model.len()],
+    };
+    let mut segments = segments_of(&model, &x, course, &frame, &foot, &s_of, &picked);
+    // In lap order from the lap's first vertex: the segment across the line last.
+    if closed {
+        let first = (0..segments.len())
+            .min_by(|&a, &b| segments[a].start_m.total_cmp(&segments[b].start_m))
+            .unwrap_or(0);
+        segments.rotate_left(first);
+        for (i, s) in segments.iter_mut().enumerate() {
+            s.index = i;
+        }
+    }
+    Some(FittedCourse {
+        length_m: course.length_m,
+        closed,
+        segments,
+        noise_m,
+        replicates: Vec::new(),
+    })
 }
 
 /// Levenberg–Marquardt from `x`, the feet found again after every step.
@@ -473,11 +607,22 @@ fn least_squares(
 
 /// The refined chain as segments: geometry from the chain, positions along the lap
 /// from where the vertices' feet fall.
+/// Where a chain lies along the lap, and what each piece keeps from its start.
+struct Frame {
+    closed: bool,
+    /// Lap distance of the chain's start, and the distance it spans.
+    start_lap: f64,
+    total_lap: f64,
+    /// Each piece's radius standard error and RMS, where known.
+    se: Vec<Option<f64>>,
+    rms: Vec<f64>,
+}
+
 fn segments_of(
     model: &Model,
     x: &DVector<f64>,
     course: &Course,
-    fitted: &FittedCourse,
+    frame: &Frame,
     feet: &Feet,
     s_of: &[f64],
     picked: &[usize],
@@ -488,12 +633,8 @@ fn segments_of(
     for p in &placed {
         chain_s.push(chain_s.last().expect("a start") + p.length);
     }
-    let start_lap = fitted.segments[0].start_m;
-    let total_lap = if fitted.closed {
-        lap
-    } else {
-        fitted.segments.last().map_or(lap, |s| s.end_m) - start_lap
-    };
+    let (start_lap, total_lap) = (frame.start_lap, frame.total_lap);
+    let total_chain = *chain_s.last().expect("an end");
     // (chain distance, lap distance from the chain's start) at each weighed vertex.
     let mut pairs: Vec<(f64, f64)> = feet
         .iter()
@@ -504,14 +645,21 @@ fn segments_of(
         })
         .map(|(c, j)| {
             let mut s = s_of[picked[j]] - start_lap;
-            if fitted.closed {
+            if frame.closed {
+                // The turn of the lap nearest where the chain has got to: a vertex just
+                // before the chain's start on a closed lap lies at a lap distance
+                // just below 0, not just below the lap's length.
+                let expected = c * total_lap / total_chain;
                 s = s.rem_euclid(lap);
+                s = [s - lap, s, s + lap]
+                    .into_iter()
+                    .min_by(|a, b| (a - expected).abs().total_cmp(&(b - expected).abs()))
+                    .expect("three");
             }
             (c, s)
         })
         .collect();
     pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let total_chain = *chain_s.last().expect("an end");
     let mut knots = vec![(0.0, 0.0)];
     for &(c, s) in &pairs {
         let last = *knots.last().expect("a knot");
@@ -534,9 +682,8 @@ fn segments_of(
     };
     placed
         .iter()
-        .zip(&fitted.segments)
         .enumerate()
-        .map(|(i, (p, s))| {
+        .map(|(i, p)| {
             let from = to_lap(chain_s[i]);
             let to = if i + 1 == placed.len() {
                 total_lap
@@ -552,21 +699,25 @@ fn segments_of(
                 ]
             });
             let mut start_m = start_lap + from;
-            if fitted.closed {
+            if frame.closed {
                 start_m = start_m.rem_euclid(lap);
             }
             Segment {
                 index: i,
-                kind: s.kind,
+                kind: match model.kinds[i] {
+                    Kind::Straight => SegmentKind::Straight,
+                    Kind::Arc => SegmentKind::Arc,
+                    Kind::Clothoid => SegmentKind::Transition,
+                },
                 direction: super::direction_of(turn),
                 radius_m: curved.then(|| 1.0 / p.k0.abs().max(p.k1.abs()).max(1e-9)),
-                radius_se_m: s.radius_se_m,
+                radius_se_m: frame.se[i],
                 centre,
                 length_m: to - from,
                 turn_rad: turn,
                 start_m,
                 end_m: start_m + (to - from),
-                rms_m: s.rms_m,
+                rms_m: frame.rms[i],
                 pose: Some(Pose {
                     start: p.start,
                     heading_rad: p.heading,
@@ -650,5 +801,21 @@ mod tests {
             "{total} vs {}",
             c.length_m
         );
+    }
+}
+
+#[cfg(test)]
+mod partitioned {
+    use super::*;
+    use crate::fit::checks::{check, tests::stadium};
+
+    #[test]
+    fn a_stadium_fitted_afresh_passes_every_check() {
+        let (c, _) = stadium();
+        let f = fit_partitioned(&c, 0.5).expect("a fit");
+        let radii: Vec<f64> = f.segments.iter().filter_map(|s| s.radius_m).collect();
+        assert_eq!(radii.len(), 2, "{:?}", f.segments);
+        assert!(radii.iter().all(|r| (r - 30.0).abs() < 1e-3), "{radii:?}");
+        assert_eq!(check(&c, &f, 0.5), vec![]);
     }
 }

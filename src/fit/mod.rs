@@ -111,6 +111,7 @@ pub mod bootstrap;
 pub mod chain;
 pub mod checks;
 pub mod circle;
+pub mod partition;
 pub mod sbend;
 pub mod transition;
 pub mod twoarc;
@@ -154,10 +155,35 @@ pub struct FitOptions {
     /// ([`bootstrap::INTERVAL_REPLICATES_PER_REFIT`]); below 2, the standard error is the
     /// analytic one alone and there is no interval from refits.
     pub bootstrap_replicates: usize,
-    /// Refine the fit as one G1 chain over the whole lap ([`chain`]). Off by default:
-    /// an experiment (issue 35) that joins the segments but cannot mend a wrong
-    /// segmentation, and loses turns on synthetic laps (see the README, *Fitting*).
-    pub joint_chain: bool,
+    /// How to fit: the rule-based fitter, by default; the experiments of issue 35
+    /// (see the README, *Fitting*) otherwise.
+    pub method: FitMethod,
+}
+
+/// Which fitter.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum FitMethod {
+    /// The rule-based fitter this module describes.
+    #[default]
+    Rules,
+    /// Experimental: its segments then refined as one G1 chain over the whole lap
+    /// ([`chain`]): joins them, but cannot mend a wrong segmentation.
+    RulesChain,
+    /// Experimental: a fresh fit, the heading profile optimally partitioned
+    /// ([`partition`]) and then refined as one chain; far behind the rules on
+    /// synthetic laps so far.
+    Partition,
+}
+
+impl FitMethod {
+    /// Its name at the edge.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Rules => "rules",
+            Self::RulesChain => "chain",
+            Self::Partition => "partition",
+        }
+    }
 }
 
 impl Default for FitOptions {
@@ -167,7 +193,7 @@ impl Default for FitOptions {
             min_turn_deg: 10.0,
             threshold_sigmas: 3.0,
             bootstrap_replicates: bootstrap::REPLICATES,
-            joint_chain: false,
+            method: FitMethod::Rules,
         }
     }
 }
@@ -335,9 +361,17 @@ pub const REFIT_NOISE_MAX_RATIO: f64 = 3.0;
 /// error and has no refits.
 pub fn fit(course: &Course, options: &FitOptions) -> FittedCourse {
     let (mut fitted, measured_noise_m, kind) = fit_measured(course, options, None);
-    if options.joint_chain {
-        if let Some(segs) = chain::refine(course, &fitted, options.noise_m) {
-            fitted.segments = segs;
+    match options.method {
+        FitMethod::Rules => {}
+        FitMethod::RulesChain => {
+            if let Some(segs) = chain::refine(course, &fitted, options.noise_m) {
+                fitted.segments = segs;
+            }
+        }
+        FitMethod::Partition => {
+            if let Some(f) = chain::fit_partitioned(course, options.noise_m) {
+                fitted = f;
+            }
         }
     }
     if course.points.len() > BOOTSTRAP_MAX_VERTICES || options.bootstrap_replicates < 2 {
