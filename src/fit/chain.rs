@@ -24,6 +24,8 @@ const MAX_VERTICES: usize = 3000;
 const JOIN_WEIGHTS: [f64; 3] = [1.0, 10.0, 100.0];
 /// Length scale turning the heading closure into metres.
 const HEADING_SCALE_M: f64 = 10.0;
+/// How stiffly a kept curvature is held, per unit of relative change.
+const HELD_WEIGHT: f64 = 1e3;
 /// Levenberg–Marquardt iterations at most.
 const MAX_ITERATIONS: usize = 40;
 
@@ -127,10 +129,15 @@ struct Model {
     params: usize,
     /// The joins' weight now (one of [`JOIN_WEIGHTS`]).
     join_weight: f64,
+    /// Curvatures the chain keeps: an arc whose radius its vertices do not hold (a
+    /// corner of a vertex or two) keeps the rules' stand-in, else the chain would
+    /// pull it through its vertices' noise.
+    held: Vec<Option<f64>>,
 }
 
 impl Model {
     fn new(kinds: Vec<Kind>, closed: bool) -> Self {
+        let n = kinds.len();
         let mut offset = Vec::with_capacity(kinds.len());
         let mut next = 0;
         for k in &kinds {
@@ -143,6 +150,7 @@ impl Model {
             closed,
             params: next,
             join_weight: JOIN_WEIGHTS[0],
+            held: vec![None; n],
         }
     }
 
@@ -276,6 +284,9 @@ fn block(
         let normal = -h.sin() * (q[0] - c[0]) + h.cos() * (q[1] - c[1]);
         out.push(normal.signum() * dist(q, c) / noise_m);
     }
+    if let Some(k0) = model.held[i] {
+        out.push(HELD_WEIGHT * (model.kappa(x, i) - k0) / k0.abs().max(1e-6));
+    }
     if let Some(k) = model.next(i) {
         let (end, h) = p.end();
         let o = model.offset[k];
@@ -374,6 +385,9 @@ pub(super) fn refine(course: &Course, fitted: &FittedCourse, noise_m: f64) -> Op
                 let sign = s.turn_rad.signum();
                 let turn = s.turn_rad.abs().clamp(1e-3, PI);
                 x[o + 4] = sign / r;
+                if !s.holds_radius() {
+                    model.held[i] = Some(sign / r);
+                }
                 ((a[1] - c[1]).atan2(a[0] - c[0]) + sign * PI / 2.0, r * turn)
             }
             (Kind::Straight, ..) => ((b[1] - a[1]).atan2(b[0] - a[0]), dist(a, b)),
