@@ -727,7 +727,9 @@ fn segments_of(
                 radius_m: curved.then(|| 1.0 / p.k0.abs().max(p.k1.abs()).max(1e-9)),
                 radius_se_m: frame.se[i],
                 centre,
-                length_m: to - from,
+                // The distance driven on it: its path length, scaled so the lap's
+                // segments add up to the trace's length.
+                length_m: p.length * total_lap / total_chain.max(1e-9),
                 turn_rad: turn,
                 start_m,
                 end_m: start_m + (to - from),
