@@ -433,7 +433,39 @@ pub(super) fn refine(course: &Course, fitted: &FittedCourse, noise_m: f64) -> Op
     if cost(&model, &x, &pts, &foot, noise_m) >= start_cost {
         return None;
     }
+    let mut se: Vec<Option<f64>> = segs.iter().map(|s| s.radius_se_m).collect();
+    let mut rms: Vec<f64> = segs.iter().map(|s| s.rms_m).collect();
+    // Where a vertex still lies past the checks' limit, the segmentation missed
+    // something there: let in an arc at it (a straight split about it, an arc split in
+    // two) and keep it when it lowers the cost by more than its parameters' BIC penalty.
+    let limit = (super::checks::VERTEX_SIGMAS * noise_m + super::checks::VERTEX_SLACK_M) / noise_m;
+    let penalty = 3.0 * (pts.len() as f64).max(2.0).ln();
+    for _ in 0..MAX_INSERTIONS {
+        let Some((i, f)) = worst_vertex(&model, &x, &pts, &foot, noise_m, limit) else {
+            break;
+        };
+        let before = cost(&model, &x, &pts, &foot, noise_m);
+        let (m2, x2, added) = split(&model, &x, i, f);
+        let owners = owners_after(&foot, pts.len(), i, added);
+        let mut m2 = m2;
+        let mut f2 = feet(&m2, &x2, &pts, &owners);
+        let mut x2 = x2;
+        for w in JOIN_WEIGHTS {
+            m2.join_weight = w;
+            (x2, f2) = least_squares(&m2, x2, f2, &pts, noise_m);
+        }
+        if cost(&m2, &x2, &pts, &f2, noise_m) + penalty >= before {
+            break;
+        }
+        (model, x, foot) = (m2, x2, f2);
+        for _ in 0..added {
+            se.insert(i + 1, None);
+            rms.insert(i + 1, 0.0);
+        }
+    }
     let frame = Frame {
+        se,
+        rms,
         closed: fitted.closed,
         start_lap: segs[0].start_m,
         total_lap: if fitted.closed {
@@ -441,12 +473,118 @@ pub(super) fn refine(course: &Course, fitted: &FittedCourse, noise_m: f64) -> Op
         } else {
             segs.last().map_or(course.length_m, |s| s.end_m) - segs[0].start_m
         },
-        se: segs.iter().map(|s| s.radius_se_m).collect(),
-        rms: segs.iter().map(|s| s.rms_m).collect(),
     };
     Some(segments_of(
         &model, &x, course, &frame, &foot, &s_of, &picked,
     ))
+}
+
+/// Arcs let in where vertices lie off the chain, at most.
+const MAX_INSERTIONS: usize = 12;
+
+/// The vertex farthest from the chain, if past `limit` noise deviations: its piece and
+/// where along it.
+fn worst_vertex(
+    model: &Model,
+    x: &DVector<f64>,
+    pts: &[[f64; 2]],
+    feet: &Feet,
+    noise_m: f64,
+    limit: f64,
+) -> Option<(usize, f64)> {
+    let mut rows = Vec::new();
+    let mut worst: Option<(f64, usize, f64)> = None;
+    for i in 0..model.len() {
+        block(model, x, i, pts, feet, noise_m, &mut rows);
+        for (k, &(_, f)) in feet[i].iter().enumerate() {
+            let r = rows[k].abs();
+            if r > limit && worst.is_none_or(|w| r > w.0) {
+                worst = Some((r, i, f));
+            }
+        }
+    }
+    worst.map(|w| (w.1, w.2))
+}
+
+/// Piece `i` split at fraction `f`: a straight into straight, arc, straight (the arc a
+/// few metres long, turning nothing yet), an arc into two. The new model, its
+/// parameters, and how many pieces were added after `i`.
+fn split(model: &Model, x: &DVector<f64>, i: usize, f: f64) -> (Model, DVector<f64>, usize) {
+    let p = model.piece(x, i);
+    let f = f.clamp(0.05, 0.95);
+    // (kind, start, heading, length, curvature) of the pieces replacing `i`.
+    let new: Vec<(Kind, [f64; 2], f64, f64, f64)> = match model.kinds[i] {
+        Kind::Straight => {
+            let d = (0.5 * f * p.length)
+                .min(0.5 * (1.0 - f) * p.length)
+                .min(3.0);
+            let (a, _) = p.at(f * p.length - d);
+            let (b, _) = p.at(f * p.length + d);
+            vec![
+                (Kind::Straight, p.start, p.heading, f * p.length - d, 0.0),
+                (Kind::Arc, a, p.heading, 2.0 * d, 1e-4),
+                (Kind::Straight, b, p.heading, (1.0 - f) * p.length - d, 0.0),
+            ]
+        }
+        Kind::Arc => {
+            let (a, h) = p.at(f * p.length);
+            vec![
+                (Kind::Arc, p.start, p.heading, f * p.length, p.k0),
+                (Kind::Arc, a, h, (1.0 - f) * p.length, p.k0),
+            ]
+        }
+        Kind::Clothoid => return (clone_model(model), x.clone(), 0),
+    };
+    let added = new.len() - 1;
+    let mut kinds = model.kinds.clone();
+    kinds.splice(i..=i, new.iter().map(|n| n.0));
+    let mut m2 = Model::new(kinds, model.closed);
+    m2.held = model.held.clone();
+    m2.held.splice(i..=i, std::iter::repeat_n(None, new.len()));
+    let mut x2 = DVector::zeros(m2.params);
+    for k in 0..m2.len() {
+        let o2 = m2.offset[k];
+        if k >= i && k <= i + added {
+            let (kind, a, h, l, kappa) = new[k - i];
+            x2[o2] = a[0];
+            x2[o2 + 1] = a[1];
+            x2[o2 + 2] = h;
+            x2[o2 + 3] = l.max(0.1).ln();
+            if kind == Kind::Arc {
+                x2[o2 + 4] = kappa;
+            }
+        } else {
+            let old = if k < i { k } else { k - added };
+            for (c, v) in model.columns(old).zip(m2.columns(k)) {
+                x2[v] = x[c];
+            }
+        }
+    }
+    (m2, x2, added)
+}
+
+fn clone_model(m: &Model) -> Model {
+    let mut c = Model::new(m.kinds.clone(), m.closed);
+    c.held = m.held.clone();
+    c.join_weight = m.join_weight;
+    c
+}
+
+/// Each vertex's piece after piece `i` was split into `added + 1`: those of `i` go to
+/// the middle one, later ones shift.
+fn owners_after(feet: &Feet, vertices: usize, i: usize, added: usize) -> Vec<usize> {
+    let mut o = vec![0; vertices];
+    for (k, f) in feet.iter().enumerate() {
+        let to = match k.cmp(&i) {
+            std::cmp::Ordering::Less => k,
+            std::cmp::Ordering::Equal => k + added.div_ceil(2),
+            std::cmp::Ordering::Greater => k + added,
+        };
+        for &(j, _) in f {
+            o[j] = to;
+        }
+    }
+    o
 }
 
 /// A lap fitted afresh: partitioned by its heading profile ([`super::partition`]), a
