@@ -400,14 +400,7 @@ pub(super) fn refine(course: &Course, fitted: &FittedCourse, noise_m: f64) -> Op
         x[o + 3] = length.max(0.1).ln();
     }
     // The vertices, each first owned by the segment whose stretch holds it.
-    let n = course.points.len();
-    let step = n.div_ceil(MAX_VERTICES).max(1);
-    let mut s_of = vec![0.0; n];
-    for k in 1..n {
-        s_of[k] = s_of[k - 1] + dist(course.points[k - 1], course.points[k]);
-    }
-    let picked: Vec<usize> = (0..n).step_by(step).collect();
-    let pts: Vec<[f64; 2]> = picked.iter().map(|&k| course.points[k]).collect();
+    let Weighed { s_of, picked, pts } = weighed(course);
     let own: Vec<usize> = picked
         .iter()
         .map(|&k| {
@@ -426,10 +419,7 @@ pub(super) fn refine(course: &Course, fitted: &FittedCourse, noise_m: f64) -> Op
     let mut foot = feet(&model, &x, &pts, &own);
     model.join_weight = *JOIN_WEIGHTS.last().expect("weights");
     let start_cost = cost(&model, &x, &pts, &foot, noise_m);
-    for w in JOIN_WEIGHTS {
-        model.join_weight = w;
-        (x, foot) = least_squares(&model, x, foot, &pts, noise_m);
-    }
+    (x, foot) = solve(&mut model, x, foot, &pts, noise_m);
     if cost(&model, &x, &pts, &foot, noise_m) >= start_cost {
         return None;
     }
@@ -450,10 +440,7 @@ pub(super) fn refine(course: &Course, fitted: &FittedCourse, noise_m: f64) -> Op
         let mut m2 = m2;
         let mut f2 = feet(&m2, &x2, &pts, &owners);
         let mut x2 = x2;
-        for w in JOIN_WEIGHTS {
-            m2.join_weight = w;
-            (x2, f2) = least_squares(&m2, x2, f2, &pts, noise_m);
-        }
+        (x2, f2) = solve(&mut m2, x2, f2, &pts, noise_m);
         if cost(&m2, &x2, &pts, &f2, noise_m) + penalty >= before {
             break;
         }
@@ -639,14 +626,7 @@ pub(super) fn fit_partitioned(course: &Course, noise_m: f64) -> Option<FittedCou
             x[o + 4] = kappa;
         }
     }
-    let n = course.points.len();
-    let step = n.div_ceil(MAX_VERTICES).max(1);
-    let mut s_of = vec![0.0; n];
-    for k in 1..n {
-        s_of[k] = s_of[k - 1] + dist(course.points[k - 1], course.points[k]);
-    }
-    let picked: Vec<usize> = (0..n).step_by(step).collect();
-    let pts: Vec<[f64; 2]> = picked.iter().map(|&k| course.points[k]).collect();
+    let Weighed { s_of, picked, pts } = weighed(course);
     let own: Vec<usize> = picked
         .iter()
         .map(|&k| {
@@ -658,10 +638,7 @@ pub(super) fn fit_partitioned(course: &Course, noise_m: f64) -> Option<FittedCou
         })
         .collect();
     let mut foot = feet(&model, &x, &pts, &own);
-    for w in JOIN_WEIGHTS {
-        model.join_weight = w;
-        (x, foot) = least_squares(&model, x, foot, &pts, noise_m);
-    }
+    (x, foot) = solve(&mut model, x, foot, &pts, noise_m);
     // The curvatures' standard errors: the normal equations' inverse, the residuals
     // being in noise deviations already.
     let (jtj, _) = normal_equations(&model, &x, &pts, &foot, noise_m);
@@ -704,6 +681,41 @@ pub(super) fn fit_partitioned(course: &Course, noise_m: f64) -> Option<FittedCou
         noise_m,
         replicates: Vec::new(),
     })
+}
+
+/// The vertices the chain weighs: every one up to [`MAX_VERTICES`], else an even
+/// subset; with every vertex's lap distance.
+struct Weighed {
+    s_of: Vec<f64>,
+    picked: Vec<usize>,
+    pts: Vec<[f64; 2]>,
+}
+
+fn weighed(course: &Course) -> Weighed {
+    let n = course.points.len();
+    let step = n.div_ceil(MAX_VERTICES).max(1);
+    let mut s_of = vec![0.0; n];
+    for k in 1..n {
+        s_of[k] = s_of[k - 1] + dist(course.points[k - 1], course.points[k]);
+    }
+    let picked: Vec<usize> = (0..n).step_by(step).collect();
+    let pts = picked.iter().map(|&k| course.points[k]).collect();
+    Weighed { s_of, picked, pts }
+}
+
+/// The chain's least squares with the joins stiffened in [`JOIN_WEIGHTS`]' steps.
+fn solve(
+    model: &mut Model,
+    mut x: DVector<f64>,
+    mut foot: Feet,
+    pts: &[[f64; 2]],
+    noise_m: f64,
+) -> (DVector<f64>, Feet) {
+    for w in JOIN_WEIGHTS {
+        model.join_weight = w;
+        (x, foot) = least_squares(model, x, foot, pts, noise_m);
+    }
+    (x, foot)
 }
 
 /// Levenberg–Marquardt from `x`, the feet found again after every step.
