@@ -129,10 +129,12 @@ struct Model {
     params: usize,
     /// The joins' weight now (one of [`JOIN_WEIGHTS`]).
     join_weight: f64,
-    /// Curvatures the chain keeps: an arc whose radius its vertices do not hold (a
-    /// corner of a vertex or two) keeps the rules' stand-in, else the chain would
-    /// pull it through its vertices' noise.
-    held: Vec<Option<f64>>,
+    /// Each arc's curvature as its circle fit found it, and how far the chain may move
+    /// it (a standard deviation): the fit's own standard error, doubled in variance
+    /// since the chain weighs the same vertices again; an arc whose radius its vertices
+    /// do not hold (a corner of a vertex or two) keeps the rules' stand-in, else the
+    /// chain would pull it through its vertices' noise.
+    held: Vec<Option<(f64, f64)>>,
 }
 
 impl Model {
@@ -284,8 +286,8 @@ fn block(
         let normal = -h.sin() * (q[0] - c[0]) + h.cos() * (q[1] - c[1]);
         out.push(normal.signum() * dist(q, c) / noise_m);
     }
-    if let Some(k0) = model.held[i] {
-        out.push(HELD_WEIGHT * (model.kappa(x, i) - k0) / k0.abs().max(1e-6));
+    if let Some((k0, sd)) = model.held[i] {
+        out.push((model.kappa(x, i) - k0) / sd);
     }
     if let Some(k) = model.next(i) {
         let (end, h) = p.end();
@@ -385,9 +387,11 @@ pub(super) fn refine(course: &Course, fitted: &FittedCourse, noise_m: f64) -> Op
                 let sign = s.turn_rad.signum();
                 let turn = s.turn_rad.abs().clamp(1e-3, PI);
                 x[o + 4] = sign / r;
-                if !s.holds_radius() {
-                    model.held[i] = Some(sign / r);
-                }
+                let kappa = sign / r;
+                model.held[i] = Some(match s.radius_se_m.filter(|_| s.holds_radius()) {
+                    Some(se) => (kappa, (2f64.sqrt() * se / (r * r)).max(1e-9)),
+                    None => (kappa, (kappa.abs() / HELD_WEIGHT).max(1e-9)),
+                });
                 ((a[1] - c[1]).atan2(a[0] - c[0]) + sign * PI / 2.0, r * turn)
             }
             (Kind::Straight, ..) => ((b[1] - a[1]).atan2(b[0] - a[0]), dist(a, b)),
@@ -948,6 +952,8 @@ mod tests {
         // the other arc turning 20° short.
         f.segments[1].centre = Some([101.0, 1.5]);
         f.segments[1].radius_m = Some(33.0);
+        // A circle fit that far off knows it: its standard error says so.
+        f.segments[1].radius_se_m = Some(3.0);
         f.segments[3].turn_rad = PI - 20f64.to_radians();
         assert!(!check(&c, &f, 0.5).is_empty());
         let segs = refine(&c, &f, 0.5).expect("a better chain");
