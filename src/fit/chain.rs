@@ -135,6 +135,8 @@ struct Model {
     /// do not hold (a corner of a vertex or two) keeps the rules' stand-in, else the
     /// chain would pull it through its vertices' noise.
     held: Vec<Option<(f64, f64)>>,
+    /// The log of the longest a piece may grow (the lap's own length).
+    max_ln_length: f64,
 }
 
 impl Model {
@@ -153,6 +155,7 @@ impl Model {
             params: next,
             join_weight: JOIN_WEIGHTS[0],
             held: vec![None; n],
+            max_ln_length: f64::INFINITY,
         }
     }
 
@@ -208,6 +211,19 @@ impl Model {
             k0,
             k1,
         }
+    }
+
+    /// Whether every piece is one a course can have: no tighter than
+    /// [`super::MIN_RADIUS_M`], no longer than the whole lap it came from, and no arc
+    /// round more than once.
+    fn plausible(&self, x: &DVector<f64>) -> bool {
+        (0..self.len()).all(|i| {
+            let o = self.offset[i];
+            let k = self.kappa(x, i).abs();
+            x[o + 3] <= self.max_ln_length
+                && k <= 1.0 / super::MIN_RADIUS_M
+                && k * x[o + 3].exp() <= 2.0 * PI
+        })
     }
 
     /// The pieces whose parameters a block of piece `i` reads: itself and its
@@ -373,6 +389,7 @@ pub(super) fn refine(course: &Course, fitted: &FittedCourse, noise_m: f64) -> Op
         })
         .collect();
     let mut model = Model::new(kinds, fitted.closed);
+    model.max_ln_length = course.length_m.max(1.0).ln();
     // Each piece starts where the checks draw its segment.
     let drawn = super::checks::drawn(course, fitted);
     let mut x = DVector::zeros(model.params);
@@ -530,6 +547,7 @@ fn split(model: &Model, x: &DVector<f64>, i: usize, f: f64) -> (Model, DVector<f
     let mut kinds = model.kinds.clone();
     kinds.splice(i..=i, new.iter().map(|n| n.0));
     let mut m2 = Model::new(kinds, model.closed);
+    m2.max_ln_length = model.max_ln_length;
     m2.held = model.held.clone();
     m2.held.splice(i..=i, std::iter::repeat_n(None, new.len()));
     let mut x2 = DVector::zeros(m2.params);
@@ -556,6 +574,7 @@ fn split(model: &Model, x: &DVector<f64>, i: usize, f: f64) -> (Model, DVector<f
 
 fn clone_model(m: &Model) -> Model {
     let mut c = Model::new(m.kinds.clone(), m.closed);
+    c.max_ln_length = m.max_ln_length;
     c.held = m.held.clone();
     c.join_weight = m.join_weight;
     c
@@ -618,6 +637,7 @@ pub(super) fn fit_partitioned(course: &Course, noise_m: f64) -> Option<FittedCou
     }
     let kinds: Vec<Kind> = pieces.iter().map(|p| p.0).collect();
     let mut model = Model::new(kinds, closed);
+    model.max_ln_length = course.length_m.max(1.0).ln();
     let mut x = DVector::zeros(model.params);
     for (i, &(kind, from, to, heading, kappa)) in pieces.iter().enumerate() {
         let o = model.offset[i];
@@ -745,7 +765,7 @@ fn least_squares(
                 continue;
             };
             let xn = &x + &delta;
-            if xn.iter().any(|v| !v.is_finite()) {
+            if xn.iter().any(|v| !v.is_finite()) || !model.plausible(&xn) {
                 mu *= 10.0;
                 continue;
             }
