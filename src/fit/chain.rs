@@ -102,6 +102,19 @@ impl Placed {
     fn end(&self) -> ([f64; 2], f64) {
         self.at(self.length)
     }
+
+    /// Points along it at most half a metre or 2° apart (at most `max` + 1), each with
+    /// its fraction of the length.
+    fn samples(&self, max: usize) -> Vec<(f64, [f64; 2])> {
+        let turn = self.k0.abs().max(self.k1.abs()) * self.length;
+        let n = ((self.length / 0.5).max(turn / 0.035).ceil() as usize).clamp(1, max);
+        (0..=n)
+            .map(|k| {
+                let f = k as f64 / n as f64;
+                (f, self.at(f * self.length).0)
+            })
+            .collect()
+    }
 }
 
 /// Points along a segment's exact place, at most half a metre or 2° apart.
@@ -113,15 +126,12 @@ pub(super) fn pose_points(p: &Pose) -> Vec<[f64; 2]> {
         k0: p.curvature_start,
         k1: p.curvature_end,
     };
-    let turn = p.curvature_start.abs().max(p.curvature_end.abs()) * p.path_length_m;
-    let n = ((p.path_length_m / 0.5).max(turn / 0.035).ceil() as usize).clamp(1, 20_000);
-    (0..=n)
-        .map(|k| placed.at(p.path_length_m * k as f64 / n as f64).0)
-        .collect()
+    placed.samples(20_000).into_iter().map(|s| s.1).collect()
 }
 
 /// The parameters: piece `i`'s from `offset[i]`, its start `x`, `y`, heading `θ`, then
 /// `ln L` and, for an arc, its curvature.
+#[derive(Clone)]
 struct Model {
     kinds: Vec<Kind>,
     offset: Vec<usize>,
@@ -244,19 +254,8 @@ type Feet = Vec<Vec<(usize, f64)>>;
 /// Each vertex's foot on the chain: the nearest point of its piece or the two beside.
 fn feet(model: &Model, x: &DVector<f64>, pts: &[[f64; 2]], own: &[usize]) -> Feet {
     let n = model.len();
-    let samples: Vec<Vec<(f64, [f64; 2])>> = (0..n)
-        .map(|i| {
-            let p = model.piece(x, i);
-            let turn = p.k0.abs().max(p.k1.abs()) * p.length;
-            let m = ((p.length / 0.5).max(turn / 0.035).ceil() as usize).clamp(1, 4000);
-            (0..=m)
-                .map(|k| {
-                    let f = k as f64 / m as f64;
-                    (f, p.at(f * p.length).0)
-                })
-                .collect()
-        })
-        .collect();
+    let samples: Vec<Vec<(f64, [f64; 2])>> =
+        (0..n).map(|i| model.piece(x, i).samples(4000)).collect();
     let mut out: Feet = vec![Vec::new(); n];
     for (j, &q) in pts.iter().enumerate() {
         let o = own[j];
@@ -541,7 +540,7 @@ fn split(model: &Model, x: &DVector<f64>, i: usize, f: f64) -> (Model, DVector<f
                 (Kind::Arc, a, h, (1.0 - f) * p.length, p.k0),
             ]
         }
-        Kind::Clothoid => return (clone_model(model), x.clone(), 0),
+        Kind::Clothoid => return (model.clone(), x.clone(), 0),
     };
     let added = new.len() - 1;
     let mut kinds = model.kinds.clone();
@@ -572,26 +571,25 @@ fn split(model: &Model, x: &DVector<f64>, i: usize, f: f64) -> (Model, DVector<f
     (m2, x2, added)
 }
 
-fn clone_model(m: &Model) -> Model {
-    let mut c = Model::new(m.kinds.clone(), m.closed);
-    c.max_ln_length = m.max_ln_length;
-    c.held = m.held.clone();
-    c.join_weight = m.join_weight;
-    c
-}
-
 /// Each vertex's piece after piece `i` was split into `added + 1`: those of `i` go to
 /// the middle one, later ones shift.
 fn owners_after(feet: &Feet, vertices: usize, i: usize, added: usize) -> Vec<usize> {
-    let mut o = vec![0; vertices];
-    for (k, f) in feet.iter().enumerate() {
-        let to = match k.cmp(&i) {
+    owners(feet, vertices)
+        .into_iter()
+        .map(|k| match k.cmp(&i) {
             std::cmp::Ordering::Less => k,
             std::cmp::Ordering::Equal => k + added.div_ceil(2),
             std::cmp::Ordering::Greater => k + added,
-        };
+        })
+        .collect()
+}
+
+/// Each vertex's piece, as the feet have it.
+fn owners(feet: &Feet, vertices: usize) -> Vec<usize> {
+    let mut o = vec![0; vertices];
+    for (i, f) in feet.iter().enumerate() {
         for &(j, _) in f {
-            o[j] = to;
+            o[j] = i;
         }
     }
     o
@@ -754,6 +752,8 @@ fn least_squares(
     let mut mu = 1e-3;
     for _ in 0..MAX_ITERATIONS {
         let (jtj, jtr) = normal_equations(model, &x, pts, &foot, noise_m);
+        // The feet follow the chain, each among its own piece's neighbours.
+        let own = owners(&foot, pts.len());
         let mut improved = false;
         for _ in 0..12 {
             let mut a = jtj.clone();
@@ -769,14 +769,7 @@ fn least_squares(
                 mu *= 10.0;
                 continue;
             }
-            // The feet follow the chain, each among its own piece's neighbours.
-            let mut owners = vec![0; pts.len()];
-            for (i, f) in foot.iter().enumerate() {
-                for &(j, _) in f {
-                    owners[j] = i;
-                }
-            }
-            let fn_ = feet(model, &xn, pts, &owners);
+            let fn_ = feet(model, &xn, pts, &own);
             let cn = cost(model, &xn, pts, &fn_, noise_m);
             if cn < current {
                 improved = current - cn > 1e-9 * current.max(1e-12);

@@ -8,7 +8,7 @@
 //! total-least-squares line through the trace over its span.
 
 use super::lines::fit_line;
-use super::{FittedCourse, Segment, SegmentKind};
+use super::{FittedCourse, Pose, Segment, SegmentKind};
 use crate::course::{dist, nearest_on_segment, Course};
 use std::f64::consts::PI;
 
@@ -121,7 +121,8 @@ fn arc_points(course: &Course, s: &Segment, c: [f64; 2], r: f64) -> Vec<[f64; 2]
 }
 
 /// A clothoid of `length` whose curvature runs linearly from `k0` to `k1`, from `p`
-/// heading `h`; backwards (ending at `p` with heading `h`) when `back`.
+/// heading `h`; backwards (ending at `p` with heading `h`) when `back`: then drawn from
+/// `p` the other way round (heading reversed, curvature negated) and turned about.
 fn clothoid_points(
     p: [f64; 2],
     h: f64,
@@ -130,28 +131,20 @@ fn clothoid_points(
     length: f64,
     back: bool,
 ) -> Vec<[f64; 2]> {
-    let n = 32;
-    let ds = length / n as f64;
-    let mut pts = vec![p];
-    let (mut q, mut heading) = (p, h);
-    for i in 0..n {
-        // Midpoint rule on heading; stepping backwards runs the curvature from k1.
-        let t = (i as f64 + 0.5) / n as f64;
-        let k = if back {
-            k1 + (k0 - k1) * t
-        } else {
-            k0 + (k1 - k0) * t
-        };
-        let step = if back { -ds } else { ds };
-        let mid = heading + 0.5 * k * step;
-        q = [q[0] + step * mid.cos(), q[1] + step * mid.sin()];
-        heading += k * step;
-        pts.push(q);
-    }
+    let pose = |heading_rad, curvature_start, curvature_end| Pose {
+        start: p,
+        heading_rad,
+        path_length_m: length,
+        curvature_start,
+        curvature_end,
+    };
     if back {
+        let mut pts = super::chain::pose_points(&pose(h + PI, -k1, -k0));
         pts.reverse();
+        pts
+    } else {
+        super::chain::pose_points(&pose(h, k0, k1))
     }
-    pts
 }
 
 /// Heading at the end of an arc drawn by `points` turning `turn_rad` (its tangent).
@@ -254,7 +247,7 @@ pub fn trace_turn_rad(course: &Course) -> f64 {
         (b[1] - a[1]).atan2(b[0] - a[0])
     };
     let total: f64 = (0..n)
-        .map(|k| (heading(k + 1) - heading(k) + PI).rem_euclid(2.0 * PI) - PI)
+        .map(|k| super::wrap(heading(k + 1) - heading(k)))
         .sum();
     (total / (2.0 * PI)).round() * 2.0 * PI
 }
@@ -268,11 +261,6 @@ pub fn check(course: &Course, fitted: &FittedCourse, noise_m: f64) -> Vec<CheckF
     if segs.is_empty() || course.points.len() < 2 {
         return out;
     }
-    let kind_name = |s: &Segment| match s.kind {
-        SegmentKind::Straight => "straight",
-        SegmentKind::Arc => "arc",
-        SegmentKind::Transition => "transition",
-    };
     let drawn = pieces(course, fitted);
     let n = segs.len();
     // Gaps between consecutive segments (round the line on a closed lap).
@@ -289,8 +277,8 @@ pub fn check(course: &Course, fitted: &FittedCourse, noise_m: f64) -> Vec<CheckF
                 limit: GAP_MAX_M,
                 message: format!(
                     "segment {i} ({}) ends {gap:.1} m from where segment {j} ({}) starts, at {:.0} m",
-                    kind_name(&segs[i]),
-                    kind_name(&segs[j]),
+                    segs[i].kind.name(),
+                    segs[j].kind.name(),
                     segs[i].end_m
                 ),
             });
@@ -336,7 +324,7 @@ pub fn check(course: &Course, fitted: &FittedCourse, noise_m: f64) -> Vec<CheckF
                 limit: limit_m,
                 message: format!(
                     "trace vertex {k} at {s:.0} m lies {d:.1} m from the fitted course (segment {i}, {}), more than {limit_m:.1} m",
-                    kind_name(&segs[i])
+                    segs[i].kind.name()
                 ),
             });
         }
@@ -357,7 +345,7 @@ pub fn check(course: &Course, fitted: &FittedCourse, noise_m: f64) -> Vec<CheckF
                 limit,
                 message: format!(
                     "segment {i} ({}) at {:.0}–{:.0} m turns {deg:.0}°, more than {limit:.0}°",
-                    kind_name(s),
+                    s.kind.name(),
                     s.start_m,
                     s.end_m
                 ),

@@ -175,17 +175,6 @@ pub enum FitMethod {
     Partition,
 }
 
-impl FitMethod {
-    /// Its name at the edge.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Rules => "rules",
-            Self::RulesChain => "chain",
-            Self::Partition => "partition",
-        }
-    }
-}
-
 impl Default for FitOptions {
     fn default() -> Self {
         Self {
@@ -208,6 +197,17 @@ pub enum SegmentKind {
     /// A clothoid between a straight and an arc: curvature linear from 0 to 1/`radius_m`
     /// (or back).
     Transition,
+}
+
+impl SegmentKind {
+    /// Its name at the edge: `straight`, `arc` or `transition`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Straight => "straight",
+            Self::Arc => "arc",
+            Self::Transition => "transition",
+        }
+    }
 }
 
 /// Which way a segment turns.

@@ -221,11 +221,7 @@ fn section(p: &ReportPair, figs: &[(String, String)]) -> String {
         sheet_html(p.row),
     );
     for seg in &p.fitted.segments {
-        let kind = match seg.kind {
-            SegmentKind::Straight => "straight",
-            SegmentKind::Arc => "arc",
-            SegmentKind::Transition => "transition",
-        };
+        let kind = seg.kind.name();
         let f = |v: Option<f64>, d: usize| v.map_or("–".to_string(), |v| format!("{v:.d$}"));
         s.push_str(&format!(
             "<tr><td>{}</td><td>{kind}</td><td>{}</td><td>{}</td><td>{}</td><td>{:.1}</td><td>{:.1}</td><td>{:.1}</td></tr>\n",
